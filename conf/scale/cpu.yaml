@@ -1,0 +1,14 @@
+# The default: trains on 2 CPU cores in well under an hour.
+name: cpu
+image_size: 64
+episodes_per_command: 60   # demonstrations per command collected for this scale
+width: 32                  # base conv width of encoder / generator / discriminator
+z_dim: 32                  # primary latent size d_z
+lstm_hidden: 64
+mdn_components: 20
+window: 16                 # policy training window (steps)
+subsample: 2               # frames subsampled from the 10 Hz recording
+batch_size: 16
+policy_epochs: 30
+teacher_epochs: 8
+eval_episodes: 20          # closed-loop episodes per command in the final evaluation

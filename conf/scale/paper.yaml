@@ -1,0 +1,14 @@
+# The authors' sizes (REFERENCE.md): for GPUs.
+name: paper
+image_size: 128
+episodes_per_command: 150
+width: 128
+z_dim: 64
+lstm_hidden: 64
+mdn_components: 20
+window: 4
+subsample: 2
+batch_size: 64
+policy_epochs: 200
+teacher_epochs: 30
+eval_episodes: 50

@@ -1,0 +1,14 @@
+# For tests and smoke runs: minutes on a laptop, results meaningless.
+name: tiny
+image_size: 32
+episodes_per_command: 2
+width: 8
+z_dim: 8
+lstm_hidden: 16
+mdn_components: 4
+window: 4
+subsample: 2
+batch_size: 4
+policy_epochs: 1
+teacher_epochs: 1
+eval_episodes: 1
