@@ -1,0 +1,116 @@
+"""The one loop that runs a policy in the world.
+
+Collection (the scripted expert, ``record=True``), the training callback and
+eval.py all call :func:`run_episode`, so train-time and eval-time success can
+never disagree (robomimic's mistake). A policy is anything with
+``reset(command)`` and ``act(frame) -> float32[8]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from tfa_lightning.sim.commands import Command
+
+
+class Policy(Protocol):
+    def reset(self, command: Command) -> None: ...
+
+    def act(self, frame: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass
+class EpisodeResult:
+    """What happened in one episode; the frames only when recorded."""
+
+    command: str
+    seed: int
+    success: bool
+    steps: int
+    failure: str | None  # None on success, else the phase it failed in (see failure_phase)
+    disturbances: list[dict[str, Any]] = field(default_factory=list)
+    info: dict[str, Any] = field(default_factory=dict)  # the last step's info (without arrays)
+    frames: np.ndarray | None = None  # uint8 [T, H, W, 3]
+    segs: np.ndarray | None = None  # uint8 [T, H, W]
+    states: np.ndarray | None = None  # float32 [T, 8]
+    actions: np.ndarray | None = None  # float32 [T, 8]
+
+    def record(self) -> dict[str, Any]:
+        """The per-episode record that results files keep (no arrays)."""
+        return {
+            "command": self.command,
+            "seed": self.seed,
+            "success": self.success,
+            "steps": self.steps,
+            "failure": self.failure,
+            "disturbances": self.disturbances,
+        }
+
+
+def failure_phase(info: dict[str, Any]) -> str | None:
+    """Why an episode failed, from its last info: the furthest phase it reached.
+
+    ``wrong_object`` (a distractor was moved), ``never_reached`` (the gripper never
+    got to the target), ``not_done`` (reached, task not done), ``not_home``
+    (done, arm not back at its start pose).
+    """
+    if info.get("success"):
+        return None
+    if info.get("wrong_object"):
+        return "wrong_object"
+    if info.get("ever_task_done") or info.get("task_done"):
+        return "not_home"
+    if info.get("ever_reached") or info.get("reached"):
+        return "not_done"
+    return "never_reached"
+
+
+_ARRAY_KEYS = ("seg", "state")
+
+
+def run_episode(env, policy: Policy, command: Command, seed: int, record: bool = False) -> EpisodeResult:
+    """Run ``policy`` on ``command`` in scene ``seed`` until success or the env's step limit.
+
+    Success is OR-ed over steps: the env terminates on success. With ``record``
+    the frames, segmentation, states and the actions taken are kept (one entry
+    per observed frame, action[t] taken after frame[t]).
+    """
+    obs, info = env.reset(seed=seed, options={"command": command})
+    policy.reset(command)
+    frames, segs, states, actions = [], [], [], []
+    ever_reached = ever_done = False
+    steps = 0
+    while True:
+        action = np.asarray(policy.act(obs), dtype=np.float32)
+        if record:
+            frames.append(obs)
+            segs.append(info["seg"])
+            states.append(info["state"])
+            actions.append(action)
+        obs, _, terminated, truncated, info = env.step(action)
+        steps += 1
+        ever_reached |= bool(info.get("reached"))
+        ever_done |= bool(info.get("task_done"))
+        if terminated or truncated:
+            break
+    last = {k: v for k, v in info.items() if k not in _ARRAY_KEYS}
+    last.update(ever_reached=ever_reached, ever_task_done=ever_done)
+    success = bool(info.get("success"))
+    result = EpisodeResult(
+        command=command.sentence,
+        seed=int(seed),
+        success=success,
+        steps=steps,
+        failure=failure_phase(last),
+        disturbances=list(info.get("disturbances", [])),
+        info=last,
+    )
+    if record:
+        result.frames = np.stack(frames)
+        result.segs = np.stack(segs)
+        result.states = np.stack(states).astype(np.float32)
+        result.actions = np.stack(actions).astype(np.float32)
+    return result
