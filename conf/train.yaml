@@ -6,19 +6,31 @@ defaults:
   - sim: default
   - data: default
   - model: tfa
+  - model@teacher: teacher   # the teacher a policy with masks uses when model.teacher.ckpt is null
   - trainer: cpu
   - logger: wandb_offline
   - callbacks: default
   - disturbance: none
   - hydra: default
   - _self_
-  - optional debug: null
+  - debug: null
 
 seed: 0
-# Resume: a path, or "last" (the run folder's checkpoints/last.ckpt; give hydra.run.dir of the killed run)
+# The run folder (outputs/${name}) and wandb run name.
+name: ${task.name}-${model.name}-${scale.name}-seed${seed}
+# Resume: a checkpoint path, or "last": the run folder's checkpoints/last.ckpt (the same
+# command finds the same folder, outputs/${name}).
 ckpt_path: null
 # Where generated episode folders live; one dataset per task and scale, shared by all runs.
 data_root: ${oc.env:TFA_DATA_ROOT,${hydra:runtime.cwd}/data}
-# Evaluate the final policy in closed loop after training (the same runner as eval.py).
-final_eval: true
+# Closed-loop evaluation of the best checkpoint after training (the same runner as eval.py),
+# with the scripted expert (ceiling) and a random policy (floor) in the same table.
+final_eval:
+  enabled: true
+  episodes: ${scale.eval_episodes}     # per command
+  baseline_episodes: 5                 # per command, for the expert and random rows
+  start_seed: 0
+  workers: 2
+# Teachers are trained once per dataset and teacher config and shared by every run on it.
+teacher_root: ${data.root}/teachers
 torch_threads: ${oc.env:TFA_TORCH_THREADS,2}

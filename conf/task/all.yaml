@@ -1,1 +1,2 @@
 name: all
+commands: null

@@ -1,1 +1,2 @@
 name: pick
+commands: null

@@ -1,0 +1,4 @@
+defaults:
+  - wandb_offline
+wandb:
+  offline: false

@@ -1,0 +1,9 @@
+_target_: lightning.pytorch.Trainer
+accelerator: cpu
+devices: 1
+max_epochs: ${model.epochs}
+log_every_n_steps: 10
+num_sanity_val_steps: 0
+enable_model_summary: false
+deterministic: false
+default_root_dir: ${hydra:runtime.output_dir}

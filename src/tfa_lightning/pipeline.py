@@ -1,0 +1,281 @@
+"""What ``train.py`` does, step by step: data -> teacher -> masks -> policy -> evaluation.
+
+Each step reuses what an earlier run made (a dataset, a teacher, a mask cache)
+and makes it when missing, so ``python train.py model=tfa task=push`` works on
+a fresh machine and a sweep (``-m model=vae,tfa``) trains one teacher, not two.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import shutil
+from pathlib import Path
+from typing import Any
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+log = logging.getLogger(__name__)
+
+
+def plain(cfg: Any) -> Any:
+    """A resolved plain container (what checkpoints may hold: no DictConfig)."""
+    return OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else cfg
+
+
+def config_hash(*parts: Any) -> str:
+    blob = json.dumps([plain(p) for p in parts], sort_keys=True, default=str).encode()
+    return hashlib.sha1(blob).hexdigest()[:10]
+
+
+def task_commands(cfg: DictConfig):
+    """The commands this run trains and evaluates on (``task.commands`` may narrow them)."""
+    from tfa_lightning.sim.commands import commands_for_task, parse_command
+
+    chosen = cfg.task.get("commands")
+    if not chosen:
+        return commands_for_task(cfg.task.name)
+    commands = tuple(parse_command(str(c)) for c in chosen)
+    wrong = [c.sentence for c in commands if cfg.task.name != "all" and c.task != cfg.task.name]
+    if wrong:
+        raise ValueError(f"task.commands {wrong} are not {cfg.task.name!r} commands; set task={wrong[0].split()[0]} or task=all")
+    return commands
+
+
+# ----------------------------------------------------------------------------- data
+
+
+def ensure_dataset(cfg: DictConfig) -> Path:
+    """The run's episode folders; collected with the scripted expert when missing or incomplete."""
+    from tfa_lightning.data.collect import collect_dataset
+
+    root = Path(cfg.data.root)
+    if (root / "manifest.json").exists() and _dataset_complete(root, cfg):
+        return root
+    log.info("collecting %s demonstrations per command into %s", cfg.data.episodes_per_command, root)
+    collect_dataset(
+        out=root,
+        task=cfg.task.name,
+        episodes_per_command=int(cfg.data.episodes_per_command),
+        seed=int(cfg.data.collect_seed),
+        workers=int(cfg.data.collect_workers),
+        sim=plain(cfg.sim),
+    )
+    return root
+
+
+def _dataset_complete(root: Path, cfg: DictConfig) -> bool:
+    manifest = json.loads((root / "manifest.json").read_text())
+    counts = manifest.get("counts", {})
+    want = int(cfg.data.episodes_per_command)
+    saved = [v.get("saved", v) if isinstance(v, dict) else v for v in counts.values()]
+    return bool(saved) and all(int(s) >= want for s in saved)
+
+
+# ----------------------------------------------------------------------------- teacher
+
+
+def ensure_teacher(cfg: DictConfig, root: Path) -> Path:
+    """The teacher checkpoint for this policy: ``model.teacher.ckpt`` or one trained (once) on ``root``."""
+    given = cfg.model.get("teacher", {}).get("ckpt")
+    if given:
+        path = Path(str(given)).expanduser()
+        if not path.is_file():
+            raise FileNotFoundError(
+                f"model.teacher.ckpt={given}: no such file. Give the path of a teacher checkpoint "
+                f"(python train.py model=teacher task={cfg.task.name} makes one), or leave it null "
+                "to let train.py train one on this dataset."
+            )
+        check_checkpoint_kind(path, "teacher")
+        return path
+    manifest_hash = hashlib.sha1((root / "manifest.json").read_bytes()).hexdigest()[:10]
+    key = config_hash(cfg.teacher, manifest_hash)
+    path = Path(cfg.teacher_root) / key / "teacher.ckpt"
+    if path.is_file():
+        log.info("reusing teacher %s", path)
+        return path
+    log.info("no teacher given: training one on %s (-> %s)", root, path)
+    return fit_teacher(cfg, cfg.teacher, root, path)
+
+
+def fit_teacher(cfg: DictConfig, tcfg: DictConfig, root: Path, path: Path, loggers: list | None = None) -> Path:
+    """Train the attention teacher on the frames of ``root`` and save it atomically at ``path``."""
+    import lightning.pytorch as L
+
+    from tfa_lightning.data.datamodule import EpisodeDataModule
+    from tfa_lightning.lit.teacher import LitTeacher
+
+    dm = EpisodeDataModule(
+        root,
+        mode="frames",
+        batch_size=int(tcfg.get("batch_size", cfg.data.batch_size)),
+        num_workers=int(cfg.data.num_workers),
+        pin_memory=bool(cfg.data.pin_memory),
+        in_memory=bool(cfg.data.in_memory),
+        window=int(cfg.data.window),
+        subsample=int(cfg.data.subsample),
+    )
+    dm.setup("fit")
+    module = LitTeacher(model=plain(tcfg), data_info=dm.data_info)
+    work = path.parent
+    work.mkdir(parents=True, exist_ok=True)
+    if loggers is None:
+        loggers = [L.loggers.CSVLogger(str(work), name="csv", version="")]
+    trainer_kwargs = {k: v for k, v in plain(cfg.trainer).items() if k != "_target_"}
+    trainer_kwargs.update(max_epochs=int(tcfg.epochs), default_root_dir=str(work), logger=loggers,
+                          enable_checkpointing=False)
+    trainer = L.Trainer(**trainer_kwargs)
+    trainer.fit(module, datamodule=dm)
+    tmp = path.with_name(path.name + ".tmp")
+    trainer.save_checkpoint(str(tmp))
+    os.replace(tmp, path)
+    return path
+
+
+# ----------------------------------------------------------------------------- checkpoints
+
+
+def checkpoint_hparams(path: Path) -> dict:
+    """The hyper-parameters stored in a checkpoint, loaded safely (weights_only)."""
+    try:
+        ckpt = torch.load(str(path), map_location="cpu", weights_only=True)
+    except FileNotFoundError:
+        raise FileNotFoundError(f"checkpoint {path} does not exist") from None
+    except Exception as exc:  # noqa: BLE001 - any unpickling failure means the same to the user
+        raise ValueError(f"checkpoint {path} cannot be read safely ({exc}); is it a tfa-lightning checkpoint?") from exc
+    hp = ckpt.get("hyper_parameters")
+    if not isinstance(hp, dict) or "model" not in hp:
+        raise ValueError(f"checkpoint {path} holds no tfa-lightning hyper-parameters (hyper_parameters.model is missing)")
+    return hp
+
+
+def check_checkpoint_kind(path: Path, expected: str | None = None, not_expected: str | None = None) -> str:
+    """The model name inside a checkpoint; a clear error when it is the wrong kind."""
+    name = str(checkpoint_hparams(path)["model"].get("name"))
+    if expected is not None and name != expected:
+        raise ValueError(f"checkpoint {path} is a {name!r} model, but a {expected!r} checkpoint is needed here")
+    if not_expected is not None and name == not_expected:
+        raise ValueError(f"checkpoint {path} is a {name!r} model, which is not allowed here")
+    return name
+
+
+def resolve_resume(cfg: DictConfig, out_dir: Path) -> str | None:
+    """``ckpt_path``: None, a path or "last"; refuses to reuse a folder holding another run."""
+    ckpt_dir = out_dir / "checkpoints"
+    if cfg.ckpt_path is None:
+        if ckpt_dir.exists() and any(ckpt_dir.iterdir()):
+            raise FileExistsError(
+                f"{out_dir} already holds checkpoints of a run with this name. Resume it with ckpt_path=last, "
+                "or start a new one with another name=... (or seed=...); nothing was overwritten."
+            )
+        return None
+    path = ckpt_dir / "last.ckpt" if str(cfg.ckpt_path) == "last" else Path(str(cfg.ckpt_path))
+    if not path.is_file():
+        raise FileNotFoundError(f"ckpt_path={cfg.ckpt_path}: {path} does not exist; nothing to resume")
+    check_checkpoint_kind(path, expected=str(cfg.model.name))
+    return str(path)
+
+
+def atomic_copy(src: Path, dst: Path) -> None:
+    tmp = dst.with_name(dst.name + ".tmp")
+    shutil.copyfile(src, tmp)
+    os.replace(tmp, dst)
+
+
+# ----------------------------------------------------------------------------- the main job
+
+
+def instantiate_loggers(cfg: DictConfig) -> list:
+    from hydra.utils import instantiate
+
+    return [instantiate(v) for v in (cfg.get("logger") or {}).values() if v is not None and "_target_" in v]
+
+
+def instantiate_callbacks(cfg: DictConfig) -> list:
+    from hydra.utils import instantiate
+
+    return [instantiate(v) for v in (cfg.get("callbacks") or {}).values() if v is not None and "_target_" in v]
+
+
+def train(cfg: DictConfig) -> dict[str, Any]:
+    """The whole job for one config; returns the summary also written to ``summary.json``."""
+    import lightning.pytorch as L
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.utils import instantiate
+
+    from tfa_lightning.data.datamodule import EpisodeDataModule
+
+    torch.set_num_threads(int(cfg.torch_threads))
+    out_dir = Path(HydraConfig.get().runtime.output_dir)
+    commands = task_commands(cfg)  # bad words in task.commands fail here, before any work
+    resume = resolve_resume(cfg, out_dir)
+    L.seed_everything(int(cfg.seed), workers=True)
+    root = ensure_dataset(cfg)
+    summary: dict[str, Any] = {"name": cfg.name, "model": cfg.model.name, "task": cfg.task.name, "data": str(root)}
+
+    if cfg.model.name == "teacher":
+        path = out_dir / "checkpoints" / "teacher.ckpt"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fit_teacher(cfg, cfg.model, root, path, loggers=instantiate_loggers(cfg))
+        summary["teacher_ckpt"] = str(path)
+        _write_summary(out_dir, summary)
+        return summary
+
+    mask_dir = None
+    if cfg.model.get("needs_teacher"):
+        from tfa_lightning.data.mask_cache import build_mask_cache
+
+        teacher = ensure_teacher(cfg, root)
+        mask_dir = build_mask_cache(teacher, root)
+        summary.update(teacher_ckpt=str(teacher), mask_dir=str(mask_dir))
+
+    from tfa_lightning.lit.policy import LitPolicy
+
+    dm = EpisodeDataModule(
+        root,
+        mode="windows",
+        batch_size=int(cfg.data.batch_size),
+        window=int(cfg.data.window),
+        subsample=int(cfg.data.subsample),
+        num_workers=int(cfg.data.num_workers),
+        pin_memory=bool(cfg.data.pin_memory),
+        in_memory=bool(cfg.data.in_memory),
+        mask_dir=mask_dir,
+        commands=[c.sentence for c in commands],
+    )
+    dm.setup("fit")
+    module = LitPolicy(model=plain(cfg.model), data_info=dm.data_info)
+    trainer: L.Trainer = instantiate(cfg.trainer, logger=instantiate_loggers(cfg) or False,
+                                     callbacks=instantiate_callbacks(cfg))
+    trainer.fit(module, datamodule=dm, ckpt_path=resume)
+    best = _best_checkpoint(trainer, out_dir)
+    summary.update(best_ckpt=str(best) if best else None, epochs=trainer.current_epoch)
+
+    if cfg.final_eval.enabled and best is not None and not trainer.fast_dev_run:
+        from tfa_lightning.rollout.final import final_evaluation
+
+        summary["evaluation"] = final_evaluation(cfg, best, commands, out_dir)
+    _write_summary(out_dir, summary)
+    return summary
+
+
+def _best_checkpoint(trainer, out_dir: Path) -> Path | None:
+    cb = trainer.checkpoint_callback
+    for candidate in (getattr(cb, "best_model_path", ""), getattr(cb, "last_model_path", "")):
+        if candidate and Path(candidate).is_file():
+            return Path(candidate)
+    if trainer.fast_dev_run:
+        return None
+    path = out_dir / "checkpoints" / "final.ckpt"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    trainer.save_checkpoint(str(path))
+    return path
+
+
+def _write_summary(out_dir: Path, summary: dict) -> None:
+    tmp = out_dir / "summary.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=2, default=str))
+    os.replace(tmp, out_dir / "summary.json")
