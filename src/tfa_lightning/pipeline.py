@@ -78,19 +78,27 @@ def _dataset_complete(root: Path, cfg: DictConfig) -> bool:
 # ----------------------------------------------------------------------------- teacher
 
 
+def given_teacher(cfg: DictConfig) -> Path | None:
+    """``model.teacher.ckpt`` checked (exists, is a teacher), or None when train.py should train one."""
+    given = (cfg.model.get("teacher") or {}).get("ckpt")
+    if not given:
+        return None
+    path = Path(str(given)).expanduser()
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"model.teacher.ckpt={given}: no such file. Give the path of a teacher checkpoint "
+            f"(python train.py model=teacher task={cfg.task.name} makes one), or leave it null "
+            "to let train.py train one on this dataset."
+        )
+    check_checkpoint_kind(path, "teacher")
+    return path
+
+
 def ensure_teacher(cfg: DictConfig, root: Path) -> Path:
     """The teacher checkpoint for this policy: ``model.teacher.ckpt`` or one trained (once) on ``root``."""
-    given = cfg.model.get("teacher", {}).get("ckpt")
-    if given:
-        path = Path(str(given)).expanduser()
-        if not path.is_file():
-            raise FileNotFoundError(
-                f"model.teacher.ckpt={given}: no such file. Give the path of a teacher checkpoint "
-                f"(python train.py model=teacher task={cfg.task.name} makes one), or leave it null "
-                "to let train.py train one on this dataset."
-            )
-        check_checkpoint_kind(path, "teacher")
-        return path
+    given = given_teacher(cfg)
+    if given is not None:
+        return given
     manifest_hash = hashlib.sha1((root / "manifest.json").read_bytes()).hexdigest()[:10]
     key = config_hash(cfg.teacher, manifest_hash)
     path = Path(cfg.teacher_root) / key / "teacher.ckpt"
@@ -212,6 +220,8 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     out_dir = Path(HydraConfig.get().runtime.output_dir)
     commands = task_commands(cfg)  # bad words in task.commands fail here, before any work
     resume = resolve_resume(cfg, out_dir)
+    if cfg.model.get("needs_teacher"):
+        given_teacher(cfg)  # a missing or wrong teacher file fails here, before any work
     L.seed_everything(int(cfg.seed), workers=True)
     root = ensure_dataset(cfg)
     summary: dict[str, Any] = {"name": cfg.name, "model": cfg.model.name, "task": cfg.task.name, "data": str(root)}

@@ -1,0 +1,92 @@
+"""train.py end to end, as a user runs it: real subprocesses, real Hydra, Lightning, PyBullet, wandb offline."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from conftest import REPO
+
+TINY = ["scale=tiny", "final_eval.episodes=1", "final_eval.baseline_episodes=1", "final_eval.workers=1",
+        "callbacks.rollout.every_n_epochs=0"]
+
+
+def run_train(args: list[str], cwd: Path, data_root: Path, check: bool = True) -> subprocess.CompletedProcess:
+    env = dict(os.environ, TFA_DATA_ROOT=str(data_root), TFA_TORCH_THREADS="1", WANDB_MODE="offline")
+    proc = subprocess.run([sys.executable, str(REPO / "train.py"), *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=900)
+    if check and proc.returncode != 0:
+        raise AssertionError(f"train.py {' '.join(args)} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-6000:]}")
+    return proc
+
+
+@pytest.mark.slow
+def test_main_job_trains_teacher_policy_and_evaluates(push_dataset, data_root, tmp_path):
+    run_train(["model=tfa", "task=push", *TINY], tmp_path, data_root)
+    run = tmp_path / "outputs" / "push-tfa-tiny-seed0"
+    summary = json.loads((run / "summary.json").read_text())
+    # The teacher was trained once on this dataset and its masks cached beside it.
+    assert Path(summary["teacher_ckpt"]).is_file()
+    assert Path(summary["teacher_ckpt"]).is_relative_to(push_dataset / "teachers")
+    assert any(Path(summary["mask_dir"]).glob("episode_*.npy"))
+    assert Path(summary["best_ckpt"]).is_file()
+    ev = summary["evaluation"]
+    assert {"success", "results"} <= set(ev)
+    results = json.loads(Path(ev["results"]).read_text())
+    assert len(results["episodes"]) == 4  # one per push command
+    assert (run / "csv" / "metrics.csv").is_file()
+    assert any((run / "wandb").glob("offline-run-*"))
+
+    # eval.py on the saved checkpoint reproduces the final evaluation episode by episode (same seeds).
+    env = dict(os.environ, TFA_TORCH_THREADS="1")
+    proc = subprocess.run([sys.executable, str(REPO / "eval.py"), f"ckpt={summary['best_ckpt']}", "episodes=1",
+                           "workers=1", "baselines=false", "hydra.run.dir=eval_out"], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    again = json.loads((tmp_path / "eval_out" / "results.json").read_text())
+    key = lambda e: (e["command"], e["seed"])  # noqa: E731
+    policy_eps = [e for e in results["episodes"] if e.get("method", "policy") not in ("expert", "random")]
+    assert sorted(map(key, policy_eps)) == sorted(map(key, again["episodes"]))
+    assert {key(e): e["success"] for e in policy_eps} == {key(e): e["success"] for e in again["episodes"]}
+    assert {key(e): e["steps"] for e in policy_eps} == {key(e): e["steps"] for e in again["episodes"]}
+
+
+@pytest.mark.slow
+def test_multirun_sweep_shares_one_teacher(push_dataset, data_root, tmp_path):
+    run_train(["-m", "model=vae,tfa", *TINY, "final_eval.enabled=false", "hydra.sweep.dir=sweep"], tmp_path, data_root)
+    summaries = [json.loads(p.read_text()) for p in (tmp_path / "sweep").glob("*/summary.json")]
+    assert sorted(s["model"] for s in summaries) == ["tfa", "vae"]
+    assert len({s["teacher_ckpt"] for s in summaries}) == 1
+    assert all(Path(s["best_ckpt"]).is_file() for s in summaries)
+
+
+@pytest.mark.slow
+def test_resume_continues_the_step_count(push_dataset, data_root, tmp_path):
+    args = ["model=just_encoder", *TINY, "final_eval.enabled=false"]
+    run_train([*args, "trainer.max_epochs=1"], tmp_path, data_root)
+    ckpt_dir = tmp_path / "outputs" / "push-just_encoder-tiny-seed0" / "checkpoints"
+    first = torch.load(ckpt_dir / "last.ckpt", map_location="cpu", weights_only=True)
+
+    again = run_train([*args, "trainer.max_epochs=1"], tmp_path, data_root, check=False)
+    assert again.returncode != 0 and "ckpt_path=last" in again.stderr  # a finished run is never overwritten
+
+    run_train([*args, "trainer.max_epochs=2", "ckpt_path=last"], tmp_path, data_root)
+    second = torch.load(ckpt_dir / "last.ckpt", map_location="cpu", weights_only=True)
+    assert second["epoch"] == first["epoch"] + 1
+    assert second["global_step"] == 2 * first["global_step"]
+
+
+def test_bad_input_fails_before_any_work(data_root, tmp_path):
+    bad_words = run_train(["task.commands=[push the green box from left to right]", *TINY], tmp_path,
+                          tmp_path / "nodata", check=False)
+    assert bad_words.returncode != 0 and "green" in bad_words.stderr and "vocabulary" in bad_words.stderr
+    missing = run_train(["model=tfa", "model.teacher.ckpt=/no/such/teacher.ckpt", *TINY], tmp_path,
+                        data_root, check=False)
+    assert missing.returncode != 0 and "/no/such/teacher.ckpt" in missing.stderr
+    assert not (tmp_path / "nodata").exists()  # nothing was collected for a run that could not start
