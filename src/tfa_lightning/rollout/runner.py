@@ -37,6 +37,9 @@ class EpisodeResult:
     segs: np.ndarray | None = None  # uint8 [T, H, W]
     states: np.ndarray | None = None  # float32 [T, 8]
     actions: np.ndarray | None = None  # float32 [T, 8]
+    # The generator's (x', m') per step, uint8 [T, H, W, 3] each (m' None without the masked
+    # branch), when evaluate() keeps them (the gorilla figure)
+    reconstructions: tuple[np.ndarray, np.ndarray | None] | None = None
 
     def record(self) -> dict[str, Any]:
         """The per-episode record that results files keep (no arrays)."""
@@ -84,7 +87,9 @@ def run_episode(env, policy: Policy, command: Command, seed: int, record: bool =
     ever_reached = ever_done = False
     steps = 0
     while True:
-        action = np.asarray(policy.act(obs), dtype=np.float32)
+        # A policy trained with joint sensing (needs_state) also reads the measured joints.
+        act = policy.act(obs, state=info["state"]) if getattr(policy, "needs_state", False) else policy.act(obs)
+        action = np.asarray(act, dtype=np.float32)
         if record:
             frames.append(obs)
             segs.append(info["seg"])

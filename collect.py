@@ -1,0 +1,20 @@
+"""python collect.py task=push|pick|all episodes_per_command=N seed=S workers=W out=DIR
+
+Collects scripted-expert demonstrations into episode folders (see conf/collect.yaml).
+"""
+
+import hydra
+from omegaconf import DictConfig, OmegaConf
+
+
+@hydra.main(version_base="1.3", config_path="conf", config_name="collect")
+def main(cfg: DictConfig) -> dict:
+    from tfa_lightning.data.collect import collect_dataset
+
+    return collect_dataset(out=cfg.out, task=cfg.task.name, episodes_per_command=cfg.episodes_per_command, seed=cfg.seed,
+                           workers=cfg.workers, sim=OmegaConf.to_container(cfg.sim, resolve=True),
+                           progress=cfg.progress, overwrite=cfg.overwrite)
+
+
+if __name__ == "__main__":
+    main()

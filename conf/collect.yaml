@@ -1,0 +1,24 @@
+# python collect.py task=push|pick|all episodes_per_command=N seed=S workers=W out=DIR
+# Expert demonstrations into episode folders (docs/ARCHITECTURE.md, "Episode folders").
+# Rerunning the same command resumes a killed collection; other settings on an existing
+# dataset are refused unless overwrite=true.
+defaults:
+  - scale: cpu       # sets the image size (sim.image_size: ${scale.image_size})
+  - task: push       # push | pick | all (conf/task/, as in train.yaml)
+  - sim: default
+  - _self_
+  - override hydra/job_logging: none
+  - override hydra/hydra_logging: none
+
+episodes_per_command: 150    # the paper's 150 demonstrations per command
+seed: 0                      # base collection seed (tfa_lightning.sim.seeds.train_seed)
+workers: 2                   # worker processes, one env each
+data_root: ${oc.env:TFA_DATA_ROOT,${hydra:runtime.cwd}/data}
+out: ${data_root}/${task.name}_${scale.name}   # where train.py looks (conf/data/default.yaml)
+overwrite: false             # replace an existing dataset made with other settings
+progress: true
+
+hydra:
+  output_subdir: null        # no .hydra/ config copies: the dataset's manifest records the settings
+  run:
+    dir: .

@@ -1,0 +1,5 @@
+# Only the gorilla cutout.
+defaults:
+  - visual
+  - _self_
+kinds: [gorilla]

@@ -1,0 +1,5 @@
+# Only the waving hands.
+defaults:
+  - visual
+  - _self_
+kinds: [hands]

@@ -1,0 +1,2 @@
+# No disturbances (training, benign evaluation).
+kinds: []

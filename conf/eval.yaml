@@ -1,0 +1,28 @@
+# python eval.py ckpt=PATH [disturbance=visual] [episodes=N] [workers=W]
+# python eval.py policy=expert|random          (the ceiling and the floor, same runner and seeds)
+# python eval.py -m ckpt=a.ckpt,b.ckpt          then: python -m tfa_lightning.report.tables multirun/eval
+defaults:
+  - scale: cpu
+  - sim: default
+  - disturbance: none
+  - task: null       # push | pick | all (conf/task); default: the checkpoint's task (push for expert/random)
+  - _self_
+
+ckpt: null           # a policy checkpoint (train.py writes them under <run>/checkpoints/)
+policy: null         # instead of ckpt: expert | random
+random_mode: uniform # random policy: uniform joint targets, or "walk" around home
+sample: null         # checkpoint policy: true = sample the MDN, false = most probable mean, null = as trained
+episodes: ${scale.eval_episodes}   # per command
+start_seed: 0        # evaluation seeds eval_seed(start_seed, command, episode), never training seeds
+workers: 2
+n_videos: 2          # episodes per protocol kept as mp4 (and, disturbed, for the gorilla figure)
+out: null            # default: the Hydra run folder
+
+hydra:
+  run:
+    dir: outputs/eval/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: multirun/eval/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false

@@ -1,0 +1,24 @@
+# The task-focused attention teacher (paper Sec. 3.1, supplementary table; REFERENCE.md).
+# python train.py model=teacher task=push
+name: teacher
+backbone: regions        # regions: a small CNN on each of grid x grid regions, trained from scratch
+                         # vgg19: the paper's VGG19 conv5_4 features (k = 14 x 14, d_phi = 512), frozen
+grid: 8                  # regions backbone: k = grid x grid regions
+d_phi: 128               # regions backbone feature size (the paper's VGG19: 512)
+region_width: 32         # regions backbone conv width
+vgg19_weights: null      # backbone=vgg19: a local torchvision VGG19 state dict (.pth); nothing is downloaded
+train_backbone: false    # backbone=vgg19: fine-tune the VGG19 features too
+d_v: 200                 # word embedding size
+d_h: 200                 # text LSTM cell size
+d_psi: 200               # joint text-visual space
+d_tau: 200               # hidden size of the word MLP tau
+lr: 1.0e-3
+weight_decay: 0.0
+batch_size: 32
+epochs: ${scale.teacher_epochs}
+mask:
+  variant: gaussian      # gaussian (the paper) or authors (28x28 map, 7x7 max-pool, threshold, resize)
+  sigma: 0.5             # gaussian: smoothing std in grid cells
+  authors_size: 28
+  authors_pool: 7
+  threshold: 0.95        # authors: values under threshold x max are zeroed

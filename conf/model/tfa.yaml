@@ -1,0 +1,8 @@
+# With TFA (the paper's model): VAE-GAN + motor, masked branch from the teacher's attention.
+defaults:
+  - _policy_base
+  - _self_
+name: tfa
+needs_teacher: true
+teacher:
+  ckpt: null   # a teacher checkpoint; null: train.py trains one first on the same data

@@ -1,0 +1,293 @@
+"""The episode DataModule: frame samples for the teacher, windows for the policy.
+
+Batches follow docs/ARCHITECTURE.md ("Batches"). Only the small per-step
+vectors (states, actions) of every episode are held in memory; PNGs are
+decoded when a sample is drawn (each sample touches just the frames it
+returns, so nothing is decoded twice in an epoch), unless ``in_memory``.
+
+Windows (policy): ``window`` steps taken every ``subsample``-th recorded step.
+Per subsample offset the windows tile the episode and the last one is aligned
+with its end, so every frame is seen once per epoch per offset; ``first`` marks
+the window that starts at step 0. ``targets[t]`` is the action taken at frame
+t (the next joint angles), ``states[t]`` the joints measured at frame t.
+Frames (teacher): every ``subsample``-th frame of every episode.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterator
+from collections import OrderedDict
+from pathlib import Path
+from typing import Any
+
+import lightning as L
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+from tfa_lightning.data.episode import Episode, EpisodeError, read_episode, read_png
+from tfa_lightning.data.manifest import MANIFEST, ManifestError, read_manifest
+from tfa_lightning.sim.commands import COLOUR_CLASSES, OBJECT_CLASSES, VOCAB, Command, parse_command
+
+MASK_LRU = 16  # mask files kept mapped per worker
+STD_FLOOR = 1e-3  # a joint that never moves (e.g. the gripper in push) must not blow up when normalised
+
+
+def collect_command(root: Path | str, episodes_per_command: int | None = None, seed: int = 0,
+                    workers: int = 2) -> str:
+    """The collect.py command line that makes the dataset ``root`` (task and scale read from a
+    ``<task>_<scale>`` folder name, as train.py names datasets)."""
+    root = Path(root).resolve()
+    m = re.fullmatch(r"(push|pick|all)_(\w+)", root.name)
+    task, scale = (m.group(1), m.group(2)) if m else ("push", "cpu")
+    n = f" episodes_per_command={episodes_per_command}" if episodes_per_command else ""
+    return f"python collect.py task={task} scale={scale}{n} seed={seed} workers={workers} out={root}"
+
+
+def _open_manifest(root: Path, hint: str) -> dict[str, Any]:
+    if not (root / MANIFEST).exists():
+        raise FileNotFoundError(f"no dataset at {root} (missing {MANIFEST}); make it with:\n  {hint}")
+    try:
+        return read_manifest(root)
+    except ManifestError as e:
+        raise ManifestError(f"{e}\n  {hint}") from None
+
+
+def episode_paths(root: Path | str, split: str = "val", commands: list[str] | None = None) -> list[Path]:
+    """Episode folders of ``split`` ("train", "val" or "all") as the manifest lists them."""
+    root = Path(root)
+    manifest = _open_manifest(root, collect_command(root))
+    if split not in ("train", "val", "all"):
+        raise ValueError(f"split={split!r}: use train, val or all")
+    names = manifest["split"]["train"] + manifest["split"]["val"] if split == "all" else manifest["split"][split]
+    paths = [root / n for n in sorted(names)]
+    if commands is not None:
+        wanted = {parse_command(c).sentence for c in commands}
+        paths = [p for p in paths if read_episode(p, images=False).meta["command"] in wanted]
+    return paths
+
+
+def iter_episodes(root: Path | str, split: str = "val", images: bool = True,
+                  commands: list[str] | None = None) -> Iterator[Episode]:
+    """Read (and validate) the episodes of a split one at a time."""
+    for path in episode_paths(root, split, commands):
+        yield read_episode(path, images=images)
+
+
+def val_episodes(root: Path | str, images: bool = True) -> Iterator[Episode]:
+    """The validation episodes (teacher metrics, figures)."""
+    return iter_episodes(root, "val", images)
+
+
+class _Store:
+    """The episodes of one split: meta, states and actions in memory, images decoded on demand."""
+
+    def __init__(self, paths: list[Path], in_memory: bool, mask_dir: Path | None) -> None:
+        self.episodes = [read_episode(p, images=in_memory) for p in paths]
+        self.commands: list[Command] = [e.command for e in self.episodes]
+        self.mask_dir = mask_dir
+        self._masks: OrderedDict[Path, np.ndarray] = OrderedDict()
+        sizes = {tuple(e.meta["image_size"]) for e in self.episodes}
+        if len(sizes) > 1:
+            raise EpisodeError(paths[0].parent, f"episodes have different image sizes {sorted(sizes)}")
+        self.image_size: tuple[int, int] = sizes.pop() if sizes else (0, 0)
+
+    def frame(self, i: int, t: int) -> np.ndarray:
+        e = self.episodes[i]
+        if e.frames is not None:
+            return e.frames[t]
+        return read_png(e.path / "frames" / f"{t:06d}.png", "frames", self.image_size)
+
+    def seg(self, i: int, t: int) -> np.ndarray:
+        e = self.episodes[i]
+        if e.segs is not None:
+            return e.segs[t]
+        return read_png(e.path / "seg" / f"{t:06d}.png", "seg", self.image_size)
+
+    def mask(self, i: int, steps: np.ndarray) -> np.ndarray:
+        e = self.episodes[i]
+        path = self.mask_dir / f"{e.name}.npy"
+        if path not in self._masks:  # a small LRU per worker: mapped mask files, reused across windows
+            if len(self._masks) >= MASK_LRU:
+                self._masks.popitem(last=False)
+            self._masks[path] = _open_masks(path, e.length, self.image_size)
+        self._masks.move_to_end(path)
+        return self._masks[path][steps]
+
+    def __getstate__(self) -> dict[str, Any]:  # workers start with an empty LRU (memmaps do not pickle well)
+        return {**self.__dict__, "_masks": OrderedDict()}
+
+
+def _open_masks(path: Path, T: int, size: tuple[int, int]) -> np.ndarray:
+    try:
+        masks = np.load(path, mmap_mode="r", allow_pickle=False)
+    except FileNotFoundError:
+        raise EpisodeError(path, "missing mask file: the mask cache is incomplete; rebuild it with the teacher") from None
+    except (ValueError, OSError) as e:
+        raise EpisodeError(path, f"unreadable mask file ({e}); rebuild the mask cache") from None
+    if masks.dtype != np.uint8 or masks.shape != (T, *size):
+        raise EpisodeError(path, f"wrong shape/dtype: expected uint8 {(T, *size)}, got {masks.dtype} {masks.shape}; "
+                                 f"rebuild the mask cache")
+    return masks
+
+
+def _to_chw(frames: np.ndarray) -> torch.Tensor:
+    """uint8 [..., H, W, 3] -> float32 [..., 3, H, W] in [-1, 1]."""
+    x = torch.from_numpy(np.ascontiguousarray(frames)).float().div_(127.5).sub_(1.0)
+    return x.movedim(-1, -3)
+
+
+def _command_keys(c: Command) -> dict[str, torch.Tensor]:
+    return {"tokens": torch.from_numpy(c.tokens()), "bow": torch.from_numpy(c.bag_of_words()),
+            "object": torch.tensor(c.object_id), "colour": torch.tensor(c.colour_id)}
+
+
+class FrameDataset(Dataset):
+    """Frame samples for the teacher: one item per (episode, step)."""
+
+    def __init__(self, store: _Store, subsample: int) -> None:
+        self.store = store
+        self.items = [(i, t) for i, e in enumerate(store.episodes) for t in range(0, e.length, subsample)]
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def __getitem__(self, idx: int) -> dict[str, torch.Tensor]:
+        i, t = self.items[idx]
+        return {"frame": _to_chw(self.store.frame(i, t)), **_command_keys(self.store.commands[i]),
+                "target_mask": torch.from_numpy(self.store.seg(i, t) == 2),
+                "episode": torch.tensor(self.store.episodes[i].index), "step": torch.tensor(t)}
+
+
+def window_starts(T: int, window: int, subsample: int) -> list[int]:
+    """First recorded steps of the windows of an episode of T steps (see the module docstring)."""
+    span = (window - 1) * subsample + 1
+    starts: list[int] = []
+    for o in range(min(subsample, T - span + 1)):
+        last = o + (T - span - o) // subsample * subsample
+        tiles = list(range(o, last + 1, window * subsample))
+        starts += tiles if tiles[-1] == last else [*tiles, last]
+    return starts
+
+
+class WindowDataset(Dataset):
+    """Window samples for the policy: ``window`` subsampled consecutive steps of one episode."""
+
+    def __init__(self, store: _Store, window: int, subsample: int, mean: np.ndarray, std: np.ndarray) -> None:
+        self.store, self.window, self.subsample = store, window, subsample
+        self.mean, self.std = mean.astype(np.float32), std.astype(np.float32)
+        self.items = [(i, s) for i, e in enumerate(store.episodes) for s in window_starts(e.length, window, subsample)]
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def __getitem__(self, idx: int) -> dict[str, torch.Tensor]:
+        i, start = self.items[idx]
+        e = self.store.episodes[i]
+        steps = start + self.subsample * np.arange(self.window)
+        frames = _to_chw(np.stack([self.store.frame(i, int(t)) for t in steps]))
+        sample = {"frames": frames, **_command_keys(self.store.commands[i]),
+                  "states": torch.from_numpy((e.states[steps] - self.mean) / self.std),
+                  "targets": torch.from_numpy((e.actions[steps] - self.mean) / self.std),
+                  "first": torch.tensor(start == 0)}
+        if self.store.mask_dir is not None:
+            m = torch.from_numpy(self.store.mask(i, steps).astype(np.float32) / 255.0)
+            sample["masks"] = frames * m[:, None]
+        return sample
+
+
+def joint_stats(episodes: list[Episode]) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and std of the 8 joint values over the states and actions of ``episodes`` (the train split)."""
+    values = np.concatenate([np.concatenate([e.states, e.actions]) for e in episodes]).astype(np.float64)
+    return values.mean(0), np.maximum(values.std(0), STD_FLOOR)
+
+
+class EpisodeDataModule(L.LightningDataModule):
+    """Frames (``mode="frames"``, teacher) or windows (``mode="windows"``, policy) of an episode dataset.
+
+    ``mask_dir``: a mask cache folder (``DIR/masks/<teacher_key>``) holding
+    ``episode_xxx.npy``; windows then carry ``masks`` = frames * mask.
+    ``commands``: restrict to these commands (sentences or names).
+    ``episodes_per_command``, ``collect_seed``, ``collect_workers`` only shape the
+    collect.py command suggested when the dataset is missing (they mirror conf/data).
+    """
+
+    def __init__(self, root: str | Path, mode: str = "frames", batch_size: int = 16, window: int = 16,
+                 subsample: int = 2, num_workers: int = 0, pin_memory: bool = False, in_memory: bool = False,
+                 mask_dir: str | Path | None = None, commands: list[str] | None = None,
+                 episodes_per_command: int | None = None, collect_seed: int = 0, collect_workers: int = 2) -> None:
+        super().__init__()
+        if mode not in ("frames", "windows"):
+            raise ValueError(f"mode={mode!r}: use 'frames' (teacher) or 'windows' (policy)")
+        for key, v in (("batch_size", batch_size), ("window", window), ("subsample", subsample)):
+            if int(v) < 1:
+                raise ValueError(f"data.{key}={v!r}: use an int >= 1")
+        self.root = Path(root)
+        self.mode, self.batch_size, self.window, self.subsample = mode, int(batch_size), int(window), int(subsample)
+        self.num_workers, self.pin_memory, self.in_memory = int(num_workers), bool(pin_memory), bool(in_memory)
+        self.mask_dir = Path(mask_dir) if mask_dir is not None else None
+        self.commands = list(commands) if commands is not None else None
+        self.hint = collect_command(self.root, episodes_per_command, collect_seed, collect_workers)
+        self._info: dict[str, Any] | None = None
+        self.train_set: Dataset | None = None
+        self.val_set: Dataset | None = None
+
+    def setup(self, stage: str | None = None) -> None:
+        if self.train_set is not None:
+            return
+        manifest = _open_manifest(self.root, self.hint)
+        if self.mask_dir is not None and not self.mask_dir.is_dir():
+            raise FileNotFoundError(f"mask cache {self.mask_dir} does not exist: build it with the teacher first")
+        split = manifest["split"]
+        wanted = None if self.commands is None else {parse_command(c).sentence for c in self.commands}
+        if wanted is not None:
+            known = {c["sentence"] for c in manifest["commands"]}
+            if wanted - known:
+                raise ValueError(f"commands {sorted(wanted - known)} are not in the dataset {self.root} "
+                                 f"(it has {sorted(known)})")
+
+        def store(names: list[str]) -> _Store:
+            s = _Store([self.root / n for n in sorted(names)], self.in_memory, self.mask_dir)
+            if wanted is not None:
+                keep = [k for k, c in enumerate(s.commands) if c.sentence in wanted]
+                s.episodes = [s.episodes[k] for k in keep]
+                s.commands = [s.commands[k] for k in keep]
+            return s
+
+        train, val = store(split["train"]), store(split["val"])
+        if not train.episodes:
+            raise ValueError(f"{self.root}: the train split has no episodes{' for ' + str(self.commands) if wanted else ''}")
+        mean, std = joint_stats(train.episodes)
+        if self.mode == "frames":
+            self.train_set, self.val_set = FrameDataset(train, self.subsample), FrameDataset(val, self.subsample)
+        else:
+            self.train_set = WindowDataset(train, self.window, self.subsample, mean, std)
+            self.val_set = WindowDataset(val, self.window, self.subsample, mean, std)
+            if len(self.train_set) == 0:
+                longest = max(e.length for e in train.episodes)
+                raise ValueError(f"{self.root}: no episode is long enough for window={self.window} x "
+                                 f"subsample={self.subsample} ({(self.window - 1) * self.subsample + 1} steps; "
+                                 f"the longest has {longest}): use a shorter data.window or data.subsample")
+        self._info = {"vocab_size": len(VOCAB), "n_objects": len(OBJECT_CLASSES), "n_colours": len(COLOUR_CLASSES),
+                      "image_size": int(train.image_size[0]),
+                      "joint_stats": {"mean": [float(v) for v in mean], "std": [float(v) for v in std]}}
+
+    @property
+    def data_info(self) -> dict[str, Any]:
+        if self._info is None:
+            raise RuntimeError("EpisodeDataModule.data_info is available after setup()")
+        return self._info
+
+    def _loader(self, dataset: Dataset, train: bool) -> DataLoader:
+        return DataLoader(dataset, batch_size=self.batch_size, shuffle=train,
+                          drop_last=train and len(dataset) >= self.batch_size, num_workers=self.num_workers,
+                          pin_memory=self.pin_memory, persistent_workers=self.num_workers > 0)
+
+    def train_dataloader(self) -> DataLoader:
+        self.setup()
+        return self._loader(self.train_set, train=True)
+
+    def val_dataloader(self) -> DataLoader:
+        self.setup()
+        return self._loader(self.val_set, train=False)

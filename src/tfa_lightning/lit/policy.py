@@ -1,0 +1,349 @@
+"""LitPolicy: the VAE-GAN visual network + motor network trained end to end (paper Secs. 3.2-3.3).
+
+One module for the four policies of Table 1; config switches turn parts off
+(never copies): ``use_generator`` (off = Just Encoder), ``use_discriminator``
+(off = Traditional VAE), ``use_masks`` (off = w/o TFA), ``use_prior``.
+
+Manual optimisation, per batch of windows:
+
+1. E and G run once (z by reparameterisation; the graph is kept for step 3).
+2. D step: L_D = L_real + L_fake + L_noise on (x, m) with D's full and masked
+   heads; fakes are detached, so only D gets gradients.
+3. E + G + motor step: L_G = L_GD + L_rec + L_prior + L_motor (+ L_fea), D
+   frozen (no weight gradients) but differentiable w.r.t. its input.
+
+Reusing step 1's forward for step 3 is exact: the D step changes only D's
+weights. ``trainer.global_step`` counts two optimizer steps per batch here, so
+``batches_seen`` (saved in checkpoints) counts batches for budgets.
+
+Also :class:`PolicyAgent`, the trained network behind the rollout interface
+``reset(command)`` / ``act(frame)``, and ``agent_spec`` / ``agent_from_spec``
+to rebuild it in a rollout worker process.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Mapping
+from typing import Any
+
+import cv2
+import lightning.pytorch as pl
+import numpy as np
+import torch
+import torch.nn.functional as F
+from omegaconf import DictConfig, OmegaConf
+
+from tfa_lightning.models.discriminator import Discriminator, DiscriminatorOutput
+from tfa_lightning.models.encoder import Encoder, reparameterize
+from tfa_lightning.models.generator import Generator
+from tfa_lightning.models.motor import LSTMState, MotorNetwork
+from tfa_lightning.sim.commands import Command
+
+MODEL_KEYS = (
+    "name", "use_generator", "use_discriminator", "use_masks", "use_prior", "use_state", "image_size", "width",
+    "z_dim", "lstm_hidden", "mdn_components", "norm", "generator_command", "z_dropout", "mdn_sigma_min",
+    "loss_weights", "kl_per_pixel", "optim", "epochs", "sample_actions",
+)  # fmt: skip
+LOSS_WEIGHTS = ("real", "fake", "noise", "gd", "rec", "prior", "motor", "fea")
+DATA_INFO_KEYS = ("vocab_size", "n_objects", "n_colours", "image_size", "joint_stats")
+
+
+def _plain(cfg: Mapping[str, Any], what: str) -> dict[str, Any]:
+    """A plain dict (resolved) so save_hyperparameters stores no DictConfig and checkpoints load weights_only."""
+    if isinstance(cfg, DictConfig):
+        return OmegaConf.to_container(cfg, resolve=True)  # type: ignore[return-value]
+    if not isinstance(cfg, Mapping):
+        raise TypeError(f"LitPolicy {what} must be a mapping (conf/model/*.yaml, dm.data_info), got {type(cfg)}")
+    return copy.deepcopy(dict(cfg))
+
+
+def _check(model: dict[str, Any], data_info: dict[str, Any]) -> None:
+    missing = [k for k in MODEL_KEYS if k not in model]
+    if missing:
+        raise ValueError(f"model config lacks {missing}: compose it from conf/model/_policy_base.yaml")
+    missing = [k for k in LOSS_WEIGHTS if k not in model["loss_weights"]]
+    if missing:
+        raise ValueError(f"model.loss_weights lacks {missing} (conf/model/_policy_base.yaml lists them all)")
+    missing = [k for k in DATA_INFO_KEYS if k not in data_info]
+    if missing:
+        raise ValueError(f"data_info lacks {missing}: pass EpisodeDataModule.data_info after setup()")
+    name = model["name"]
+    if (model["use_discriminator"] or model["use_masks"]) and not model["use_generator"]:
+        raise ValueError(f"model {name}: use_discriminator/use_masks need use_generator=true (D and m' judge G)")
+    if model["use_masks"] and not model.get("needs_teacher", True):
+        raise ValueError(f"model {name}: use_masks=true needs the teacher's masks; set needs_teacher=true")
+    if model["image_size"] != data_info["image_size"]:
+        raise ValueError(
+            f"model.image_size={model['image_size']} but the dataset's frames are {data_info['image_size']}: "
+            "use the same scale for data and model (scale.image_size)"
+        )
+    if model["optim"]["scheduler"] not in ("none", "cosine"):
+        raise ValueError(f"model.optim.scheduler={model['optim']['scheduler']!r}: use none or cosine")
+
+
+def _class_loss(out: DiscriminatorOutput, objects: torch.Tensor, colours: torch.Tensor) -> torch.Tensor:
+    """-log P_D(s | X) - log P_D(c | X), averaged over the batch."""
+    return F.cross_entropy(out.object_logits, objects) + F.cross_entropy(out.colour_logits, colours)
+
+
+class LitPolicy(pl.LightningModule):
+    def __init__(self, model: Mapping[str, Any], data_info: Mapping[str, Any]) -> None:
+        super().__init__()
+        model, data_info = _plain(model, "model"), _plain(data_info, "data_info")
+        _check(model, data_info)
+        self.save_hyperparameters({"model": model, "data_info": data_info})
+        self.automatic_optimization = False
+        self.cfg = model
+        self.weights = {k: float(v) for k, v in model["loss_weights"].items()}
+        self.n_objects, self.n_colours = int(data_info["n_objects"]), int(data_info["n_colours"])
+        self.image_size = int(model["image_size"])
+        size, width, vocab, norm = self.image_size, model["width"], int(data_info["vocab_size"]), model["norm"]
+        self.encoder = Encoder(size, width, model["z_dim"], vocab, norm, stochastic=model["use_prior"])
+        self.generator = (
+            Generator(size, width, model["z_dim"], vocab if model["generator_command"] else 0, model["use_masks"], norm)
+            if model["use_generator"]
+            else None
+        )
+        self.discriminator = (
+            Discriminator(size, width, self.n_objects, self.n_colours, model["use_masks"], norm)
+            if model["use_discriminator"]
+            else None
+        )
+        self.motor = MotorNetwork(
+            model["z_dim"], model["lstm_hidden"], model["mdn_components"], out_dim=8,
+            state_dim=8 if model["use_state"] else 0, z_dropout=model["z_dropout"], sigma_min=model["mdn_sigma_min"],
+        )  # fmt: skip
+        stats = data_info["joint_stats"]
+        self.register_buffer("joint_mean", torch.tensor(stats["mean"], dtype=torch.float32), persistent=False)
+        self.register_buffer("joint_std", torch.tensor(stats["std"], dtype=torch.float32), persistent=False)
+        self.register_buffer("batches_seen", torch.zeros((), dtype=torch.long))
+
+    # ---- pieces shared by training_step and the plain-PyTorch benchmark loop ----
+
+    def inputs(self, batch: Mapping[str, torch.Tensor]) -> dict[str, Any]:
+        """Flatten a batch of windows [B, T, ...] into frames [B*T, ...] with per-frame command tags."""
+        frames = batch["frames"]
+        b, t = frames.shape[:2]
+        out: dict[str, Any] = {
+            "B": b, "T": t, "x": frames.flatten(0, 1), "bow": batch["bow"].repeat_interleave(t, 0),
+            "object": batch["object"].repeat_interleave(t), "colour": batch["colour"].repeat_interleave(t),
+            "targets": batch["targets"], "states": batch["states"] if self.cfg["use_state"] else None,
+        }  # fmt: skip
+        if self.cfg["use_masks"]:
+            if "masks" not in batch:
+                raise KeyError(
+                    f"model {self.cfg['name']} (use_masks=true) needs batch['masks'], the teacher's masked frames: "
+                    "build the DataModule with a mask cache (model.teacher.ckpt or a trained teacher)"
+                )
+            out["m"] = batch["masks"].flatten(0, 1)
+        return out
+
+    def visual_forward(self, inp: dict[str, Any]) -> dict[str, torch.Tensor | None]:
+        """E, z, G(z) -> (x', m'); and G(z ~ N(0, I)) for L_noise (no grad) when D is used."""
+        mu, logvar = self.encoder(inp["x"], inp["bow"])
+        z = reparameterize(mu, logvar) if logvar is not None and self.training else mu
+        fwd: dict[str, torch.Tensor | None] = {"mu": mu, "logvar": logvar, "z": z}
+        if self.generator is not None:
+            fwd["x_fake"], fwd["m_fake"] = self.generator(z, inp["bow"])
+        if self.discriminator is not None:
+            with torch.no_grad():
+                fwd["x_noise"], fwd["m_noise"] = self.generator(torch.randn_like(z), inp["bow"])
+        return fwd
+
+    def discriminator_losses(self, inp: dict[str, Any], fwd: dict[str, Any]) -> dict[str, torch.Tensor]:
+        """L_real, L_fake, L_noise (paper eqs.) over the full and, with masks, the masked head."""
+        d, obj, col = self.discriminator, inp["object"], inp["colour"]
+        fake_obj, fake_col = torch.full_like(obj, self.n_objects), torch.full_like(col, self.n_colours)
+        pairs = [("full", inp["x"], fwd["x_fake"], fwd["x_noise"])]
+        if self.cfg["use_masks"]:
+            pairs.append(("masked", inp["m"], fwd["m_fake"], fwd["m_noise"]))
+        losses = {"real": 0.0, "fake": 0.0, "noise": 0.0}
+        for kind, real, fake, noise in pairs:
+            losses["real"] = losses["real"] + _class_loss(d(real, kind), obj, col)
+            losses["fake"] = losses["fake"] + _class_loss(d(fake.detach(), kind), fake_obj, fake_col)
+            losses["noise"] = losses["noise"] + _class_loss(d(noise, kind), fake_obj, fake_col)
+        losses["d"] = sum(self.weights[k] * losses[k] for k in ("real", "fake", "noise"))
+        return losses
+
+    def generator_losses(self, inp: dict[str, Any], fwd: dict[str, Any]) -> dict[str, torch.Tensor]:
+        """L_motor, and as switched on: L_prior, L_rec, L_GD, L_fea; ``g`` is their weighted sum."""
+        b, t = inp["B"], inp["T"]
+        params, _ = self.motor(fwd["z"].view(b, t, -1), joint_state=inp["states"])
+        losses = {"motor": params.nll(inp["targets"]).mean()}
+        if fwd["logvar"] is not None:
+            mu, logvar = fwd["mu"], fwd["logvar"]
+            kl = (-0.5 * (1 + logvar - mu.pow(2) - logvar.exp())).sum(-1).mean()
+            losses["prior"] = kl / inp["x"][0].numel() if self.cfg["kl_per_pixel"] else kl
+        if self.generator is not None:
+            losses["rec"] = F.mse_loss(fwd["x_fake"], inp["x"])
+            if self.cfg["use_masks"]:
+                losses["rec"] = losses["rec"] + F.mse_loss(fwd["m_fake"], inp["m"])
+        if self.discriminator is not None:
+            losses.update(self._adversarial(inp, fwd))
+        losses["g"] = sum(self.weights[k] * v for k, v in losses.items())
+        return losses
+
+    def _adversarial(self, inp: dict[str, Any], fwd: dict[str, Any]) -> dict[str, torch.Tensor]:
+        """L_GD (G's fakes classified as the command's object and colour) and L_fea, through a frozen D."""
+        d, pairs = self.discriminator, [("full", inp["x"], fwd["x_fake"])]
+        if self.cfg["use_masks"]:
+            pairs.append(("masked", inp["m"], fwd["m_fake"]))
+        use_fea = self.weights["fea"] > 0
+        losses = {"gd": 0.0, **({"fea": 0.0} if use_fea else {})}
+        d.requires_grad_(False)  # gradients flow to x', m' but no D weight gradients are computed
+        try:
+            for kind, real, fake in pairs:
+                out = d(fake, kind)
+                losses["gd"] = losses["gd"] + _class_loss(out, inp["object"], inp["colour"])
+                if use_fea:
+                    with torch.no_grad():
+                        target = d(real, kind).features
+                    losses["fea"] = losses["fea"] + F.mse_loss(out.features, target)
+        finally:
+            d.requires_grad_(True)
+        return losses
+
+    # ---- Lightning ----
+
+    def configure_optimizers(self):
+        o = self.cfg["optim"]
+        adam = dict(lr=o["lr"], betas=tuple(o["betas"]), weight_decay=o["weight_decay"])
+        g_params = [p for n, p in self.named_parameters() if not n.startswith("discriminator.")]
+        opts = [torch.optim.Adam(g_params, **adam)]
+        if self.discriminator is not None:
+            opts.insert(0, torch.optim.Adam(self.discriminator.parameters(), **adam))
+        if o["scheduler"] == "cosine":
+            return opts, [torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=self.cfg["epochs"]) for opt in opts]
+        return opts
+
+    def _step(self, opt, loss: torch.Tensor) -> None:
+        opt.zero_grad()
+        self.manual_backward(loss)
+        self.clip_gradients(opt, gradient_clip_val=self.cfg["optim"]["grad_clip"], gradient_clip_algorithm="norm")
+        opt.step()
+
+    def training_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> None:
+        opts = self.optimizers()
+        opts = opts if isinstance(opts, list) else [opts]
+        inp = self.inputs(batch)
+        fwd = self.visual_forward(inp)
+        logs: dict[str, torch.Tensor] = {}
+        if self.discriminator is not None:
+            d_losses = self.discriminator_losses(inp, fwd)
+            self._step(opts[0], d_losses["d"])
+            logs.update(d_losses)
+        g_losses = self.generator_losses(inp, fwd)
+        self._step(opts[-1], g_losses["g"])
+        logs.update(g_losses)
+        self.batches_seen += 1
+        self.log_dict({f"train/loss_{k}": v.detach() for k, v in logs.items()}, batch_size=inp["B"])
+        self.log("train/batches", self.batches_seen.float(), batch_size=inp["B"])
+
+    def on_train_epoch_end(self) -> None:
+        schedulers = self.lr_schedulers()
+        for s in schedulers if isinstance(schedulers, list) else [] if schedulers is None else [schedulers]:
+            s.step()
+
+    def validation_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> None:
+        """Motor NLL and the action MSE (denormalised, rad; gripper in [0, 1]) of the mode, z = mu."""
+        frames = batch["frames"]
+        b, t = frames.shape[:2]
+        mu, _ = self.encoder(frames.flatten(0, 1), batch["bow"].repeat_interleave(t, 0))
+        states = batch["states"] if self.cfg["use_state"] else None
+        params, _ = self.motor(mu.view(b, t, -1), joint_state=states)
+        nll = params.nll(batch["targets"]).mean()
+        mse = (self.denormalise(params.mode()) - self.denormalise(batch["targets"])).pow(2).mean()
+        self.log_dict({"val/motor_nll": nll, "val/action_mse": mse}, prog_bar=True, batch_size=b)
+
+    # ---- helpers for figures and the agent ----
+
+    def denormalise(self, joints: torch.Tensor) -> torch.Tensor:
+        return joints * self.joint_std + self.joint_mean
+
+    def normalise(self, joints: torch.Tensor) -> torch.Tensor:
+        return (joints - self.joint_mean) / self.joint_std
+
+    @torch.no_grad()
+    def reconstruct(self, frames: torch.Tensor, bow: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """(x', m') = G(mu(E(x, I_c))) for frames [N, 3, H, W] in [-1, 1] and bow [N, V] (m' None without masks)."""
+        if self.generator is None:
+            raise ValueError(f"model {self.cfg['name']} has no generator (use_generator=false): nothing to reconstruct")
+        mu, _ = self.encoder(frames, bow)
+        return self.generator(mu, bow)
+
+
+def _to_uint8(image: torch.Tensor) -> np.ndarray:
+    """[3, H, W] in [-1, 1] -> uint8 H x W x 3."""
+    return ((image.clamp(-1, 1) + 1) * 127.5).round().byte().permute(1, 2, 0).cpu().numpy()
+
+
+class PolicyAgent:
+    """A trained LitPolicy behind the rollout interface: ``reset(command)``, ``act(frame) -> float32[8]``.
+
+    The LSTM state is carried from frame to frame and cleared by ``reset``. The
+    action is the mean of the most probable MDN component, or a draw with
+    ``sample=True`` (default: the model's ``sample_actions``), denormalised to
+    joint angles (rad) and gripper opening. With ``keep_reconstructions`` the
+    last (x', m') is kept as uint8 images in ``last_reconstruction`` (m' is
+    None for models without the masked branch). With ``use_state`` models,
+    ``act`` needs ``state=`` (the measured joints, ``info["state"]``).
+    """
+
+    def __init__(self, module: LitPolicy, sample: bool | None = None, keep_reconstructions: bool = False) -> None:
+        self.module = module.eval()
+        self.sample = module.cfg["sample_actions"] if sample is None else bool(sample)
+        self.keep_reconstructions = keep_reconstructions
+        self.needs_state = bool(module.cfg["use_state"])
+        self.device = next(module.parameters()).device
+        self.state: LSTMState | None = None
+        self.bow: torch.Tensor | None = None
+        self.last_reconstruction: tuple[np.ndarray, np.ndarray | None] | None = None
+
+    def reset(self, command: Command) -> None:
+        self.state = None
+        self.last_reconstruction = None
+        self.bow = torch.from_numpy(command.bag_of_words()).to(self.device)[None]
+
+    @torch.no_grad()
+    def act(self, frame: np.ndarray, state: np.ndarray | None = None) -> np.ndarray:
+        if self.bow is None:
+            raise RuntimeError("PolicyAgent.act before reset(command): the command is unknown")
+        if frame.ndim != 3 or frame.shape[2] != 3 or frame.dtype != np.uint8:
+            raise ValueError(f"PolicyAgent.act needs an RGB frame uint8 HxWx3, got {frame.dtype} {frame.shape}")
+        size = self.module.image_size
+        if frame.shape[:2] != (size, size):
+            frame = cv2.resize(frame, (size, size), interpolation=cv2.INTER_AREA)
+        x = torch.from_numpy(frame).to(self.device).permute(2, 0, 1)[None].float() / 127.5 - 1.0
+        m = self.module
+        mu, _ = m.encoder(x, self.bow)
+        joints = None
+        if self.needs_state:
+            if state is None:
+                raise ValueError("this policy was trained with use_state=true: call act(frame, state=info['state'])")
+            joints = m.normalise(torch.as_tensor(state, dtype=torch.float32, device=self.device))[None]
+        params, self.state = m.motor.step(mu, self.state, joints)
+        action = params.sample() if self.sample else params.mode()
+        if self.keep_reconstructions:
+            if m.generator is None:
+                raise ValueError(f"model {m.cfg['name']} has no generator: it cannot keep reconstructions")
+            x_rec, m_rec = m.generator(mu, self.bow)
+            self.last_reconstruction = (_to_uint8(x_rec[0]), None if m_rec is None else _to_uint8(m_rec[0]))
+        return m.denormalise(action)[0].cpu().numpy().astype(np.float32)
+
+
+def agent_spec(module: LitPolicy, sample: bool | None = None) -> dict[str, Any]:
+    """Plain hyper-parameters + a CPU state dict: picklable, so a rollout worker can rebuild the agent."""
+    return {
+        "hparams": copy.deepcopy(dict(module.hparams)),
+        "state_dict": {k: v.detach().cpu().clone() for k, v in module.state_dict().items()},
+        "sample": sample,
+    }
+
+
+def agent_from_spec(spec: Mapping[str, Any], keep_reconstructions: bool = False) -> PolicyAgent:
+    """The PolicyAgent that ``agent_spec`` described, on CPU."""
+    module = LitPolicy(**spec["hparams"])
+    module.load_state_dict(spec["state_dict"])
+    return PolicyAgent(module, sample=spec["sample"], keep_reconstructions=keep_reconstructions)
+

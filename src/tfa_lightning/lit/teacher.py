@@ -1,0 +1,127 @@
+"""Training the attention teacher: multi-label cross-entropy against the command's bag of words.
+
+Validation measures what the attention is for (``tfa_lightning.report.attention``):
+attention on the target's pixels against a uniform map, word retrieval, and a
+Fig. 3-like picture (frames, masked frames, top words) written to the run folder
+and to the logger when it takes images.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import lightning.pytorch as L
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+from torchmetrics import MeanMetric
+
+from tfa_lightning.models.mask import apply_mask, teacher_mask
+from tfa_lightning.models.teacher import TeacherOutput, build_teacher
+from tfa_lightning.report.attention import (
+    attention_on_target,
+    plot_attention_examples,
+    top_words,
+    uniform_on_target,
+    word_retrieval,
+)
+from tfa_lightning.sim.commands import VOCAB
+
+N_EXAMPLES = 8  # frames shown in the validation figure, from distinct episodes
+
+
+class LitTeacher(L.LightningModule):
+    """``model``: conf/model/teacher.yaml as a plain dict; ``data_info``: ``EpisodeDataModule.data_info``.
+
+    ``pretrained=False`` builds the backbone without reading its weight file
+    (a checkpoint supplies the weights; see :func:`load_teacher`).
+    """
+
+    def __init__(self, model: dict, data_info: dict, pretrained: bool = True) -> None:
+        super().__init__()
+        self.save_hyperparameters("model", "data_info")
+        vocab_size = int(data_info["vocab_size"])
+        if vocab_size != len(VOCAB):
+            raise ValueError(f"data_info.vocab_size={vocab_size} but the vocabulary has {len(VOCAB)} words; "
+                             "the dataset was made with another vocabulary: collect it again")
+        self.net = build_teacher(model, vocab_size, pretrained=pretrained)
+        self.mask_options: dict[str, Any] = dict(model.get("mask") or {})
+        self.val_attention = MeanMetric(nan_strategy="ignore")
+        self.val_uniform = MeanMetric(nan_strategy="ignore")
+        self.val_retrieval = MeanMetric()
+        self._examples: list[dict[str, Tensor]] = []
+
+    def forward(self, frame: Tensor, tokens: Tensor) -> TeacherOutput:
+        return self.net(frame, tokens)
+
+    def mask(self, frame: Tensor, tokens: Tensor, out: TeacherOutput | None = None) -> Tensor:
+        """The teacher's mask [B, H, W] in [0, 1] for frames [B, 3, H, W]; m = frame * mask."""
+        out = out if out is not None else self.net(frame, tokens)
+        return teacher_mask(out.p, out.grid, tuple(frame.shape[-2:]), **self.mask_options)
+
+    def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
+        out = self.net(batch["frame"], batch["tokens"])
+        loss = F.binary_cross_entropy_with_logits(out.word_logits, batch["bow"])
+        self.log("train/loss", loss, prog_bar=True, batch_size=len(batch["frame"]))
+        return loss
+
+    def validation_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
+        out = self.net(batch["frame"], batch["tokens"])
+        n = len(batch["frame"])
+        self.log("val/loss", F.binary_cross_entropy_with_logits(out.word_logits, batch["bow"]), batch_size=n,
+                 prog_bar=True)
+        self.val_attention.update(attention_on_target(out.p, out.grid, batch["target_mask"]))
+        self.val_uniform.update(uniform_on_target(batch["target_mask"]))
+        self.val_retrieval.update(word_retrieval(out.word_logits, batch["bow"]).float())
+        self.log("val/attention_on_target", self.val_attention, prog_bar=True)
+        self.log("val/attention_uniform", self.val_uniform)
+        self.log("val/word_retrieval", self.val_retrieval, prog_bar=True)
+        self._keep_examples(batch)
+
+    def _keep_examples(self, batch: dict[str, Tensor]) -> None:
+        seen = {int(e["episode"]) for e in self._examples}
+        for i, ep in enumerate(batch["episode"].tolist()):
+            if len(self._examples) < N_EXAMPLES and ep not in seen:
+                seen.add(ep)
+                self._examples.append({k: batch[k][i].detach() for k in ("frame", "tokens", "episode")})
+
+    def on_validation_epoch_end(self) -> None:
+        if self._examples and not self.trainer.sanity_checking:
+            self.log_figure(Path(self.trainer.default_root_dir) / "figures"
+                            / f"teacher_attention_epoch{self.current_epoch:03d}.png")
+        self._examples = []
+
+    @torch.no_grad()
+    def log_figure(self, path: Path) -> Path:
+        """The Fig. 3-like picture of the kept validation examples, as PNG and to image-capable loggers."""
+        frame = torch.stack([e["frame"] for e in self._examples])
+        tokens = torch.stack([e["tokens"] for e in self._examples])
+        out = self.net(frame, tokens)
+        sentences = [" ".join(VOCAB[t - 1] for t in row if t) for row in tokens.tolist()]
+        path = plot_attention_examples(frame, apply_mask(frame, self.mask(frame, tokens, out)), sentences,
+                                       top_words(out.word_logits), path)
+        for logger in self.loggers:
+            if hasattr(logger, "log_image"):
+                logger.log_image(key="val/attention_examples", images=[str(path)], step=self.global_step)
+        return path
+
+    def configure_optimizers(self) -> torch.optim.Optimizer:
+        m = self.hparams["model"]
+        params = [p for p in self.parameters() if p.requires_grad]
+        return torch.optim.Adam(params, lr=float(m.get("lr", 1e-3)), weight_decay=float(m.get("weight_decay", 0.0)))
+
+
+def load_teacher(path: str | Path, map_location: str | torch.device = "cpu") -> LitTeacher:
+    """A trained teacher from its checkpoint, loaded safely (``weights_only``), in eval mode."""
+    try:
+        ckpt = torch.load(str(path), map_location=map_location, weights_only=True)
+    except FileNotFoundError:
+        raise FileNotFoundError(f"teacher checkpoint {path} does not exist") from None
+    hp = ckpt.get("hyper_parameters", {})
+    if hp.get("model", {}).get("name") != "teacher":
+        raise ValueError(f"{path} is not a teacher checkpoint (hyper_parameters.model.name="
+                         f"{hp.get('model', {}).get('name')!r}); train one with python train.py model=teacher")
+    teacher = LitTeacher(hp["model"], hp["data_info"], pretrained=False)
+    teacher.load_state_dict(ckpt["state_dict"])
+    return teacher.to(map_location).eval()

@@ -1,0 +1,70 @@
+"""The task-focused attention teacher (paper Section 3.1, supplementary table).
+
+Command words -> embedding W_omega (d_v) -> LSTM (d_h) -> u, its last hidden
+state. Frame -> backbone -> phi [k, d_phi]. Then
+
+    psi = tanh(phi W_f + u W_u)          [k, d_psi]   (u repeated over the k regions)
+    p   = softmax(psi W_p)               [k]          attention over regions
+    pooled = sum_i p_i phi_i             [d_phi]
+    words  = sigmoid(tau(pooled))        [|V|]        tau an MLP, VOCAB order (= ``bow``)
+
+trained with a multi-label cross-entropy against the command's bag of words:
+the only way to name the command's words from one pooled feature is to attend
+to the commanded object. No pixel labels.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor, nn
+from torch.nn.utils.rnn import pack_padded_sequence
+
+from tfa_lightning.models.backbones import build_backbone
+from tfa_lightning.sim.commands import PAD
+
+
+@dataclass
+class TeacherOutput:
+    p: Tensor  # [B, k] attention probabilities over the regions (rows sum to 1)
+    grid: tuple[int, int]  # (h, w) with h * w = k, row-major like p
+    word_logits: Tensor  # [B, |V|] pre-sigmoid word scores, VOCAB order
+
+
+class Teacher(nn.Module):
+    def __init__(self, vocab_size: int, backbone: nn.Module, d_phi: int, d_v: int = 200, d_h: int = 200,
+                 d_psi: int = 200, d_tau: int = 200) -> None:
+        super().__init__()
+        self.backbone = backbone
+        self.W_omega = nn.Embedding(vocab_size + 1, d_v, padding_idx=PAD)  # token id 0 = padding
+        self.lstm = nn.LSTM(d_v, d_h, batch_first=True)
+        self.W_f = nn.Linear(d_phi, d_psi)
+        self.W_u = nn.Linear(d_h, d_psi, bias=False)
+        self.W_p = nn.Linear(d_psi, 1, bias=False)  # a bias would cancel in the softmax
+        self.tau = nn.Sequential(nn.Linear(d_phi, d_tau), nn.ReLU(inplace=True), nn.Linear(d_tau, vocab_size))
+
+    def encode_command(self, tokens: Tensor) -> Tensor:
+        """u: the LSTM's hidden state after each command's last (non-padding) word."""
+        lengths = (tokens != PAD).sum(1)
+        if bool((lengths == 0).any()):
+            raise ValueError("a command has no tokens (all padding); tokens must come from commands.tokenize")
+        packed = pack_padded_sequence(self.W_omega(tokens), lengths.cpu(), batch_first=True, enforce_sorted=False)
+        _, (h, _) = self.lstm(packed)
+        return h[-1]
+
+    def forward(self, frame: Tensor, tokens: Tensor) -> TeacherOutput:
+        phi, grid = self.backbone(frame)  # [B, k, d_phi]
+        u = self.encode_command(tokens)  # [B, d_h]
+        psi = torch.tanh(self.W_f(phi) + self.W_u(u).unsqueeze(1))  # [B, k, d_psi]
+        p = torch.softmax(self.W_p(psi).squeeze(-1), dim=1)  # [B, k]
+        pooled = torch.einsum("bk,bkd->bd", p, phi)
+        return TeacherOutput(p=p, grid=grid, word_logits=self.tau(pooled))
+
+
+def build_teacher(model: dict, vocab_size: int, pretrained: bool = True) -> Teacher:
+    """The teacher of a model config (conf/model/teacher.yaml); ``pretrained=False`` skips backbone weight files."""
+    backbone = build_backbone(model, pretrained=pretrained)
+    return Teacher(vocab_size, backbone, d_phi=backbone.d_phi, d_v=int(model.get("d_v", 200)),
+                   d_h=int(model.get("d_h", 200)), d_psi=int(model.get("d_psi", 200)),
+                   d_tau=int(model.get("d_tau", 200)))

@@ -1,0 +1,140 @@
+"""The policies a rollout can run, and picklable specs that build them inside a worker.
+
+A policy spec is a plain dict, so it crosses a process boundary cheaply:
+
+- ``{"kind": "expert"}``: the scripted expert (the ceiling of Table 1);
+- ``{"kind": "random", "mode": "uniform"|"walk"}``: :class:`RandomPolicy` (the floor);
+- ``{"kind": "checkpoint", "path": PATH, "sample": None}``: a trained policy file
+  (``sample`` None: the model's own ``sample_actions``);
+- ``{"kind": "agent_spec", "spec": agent_spec(module)}``: a live LightningModule
+  (the training callback), rebuilt by ``tfa_lightning.lit.policy.agent_from_spec``.
+
+The world's true state reaches only the expert; the others see the frame alone.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from tfa_lightning.sim.commands import Command
+
+POLICY_KINDS = ("expert", "random", "checkpoint", "agent_spec")
+POLICY_MODELS = ("just_encoder", "vae", "wo_tfa", "tfa")  # Table 1's rows, conf/model/*.yaml
+
+
+class RandomPolicy:
+    """Random joint targets: uniform within the action bounds, or a random walk from home.
+
+    ``home`` gives the start pose at each reset (the world knows it only once a
+    scene is built). Reseeded per episode (:meth:`reseed`) so a rollout does not
+    depend on which worker ran it.
+    """
+
+    def __init__(
+        self,
+        low: np.ndarray,
+        high: np.ndarray,
+        home: Callable[[], np.ndarray],
+        mode: str = "uniform",
+        step: float = 0.05,
+        seed: int = 0,
+    ) -> None:
+        if mode not in ("uniform", "walk"):
+            raise ValueError(f"RandomPolicy mode must be 'uniform' or 'walk', got {mode!r}")
+        self.low = np.asarray(low, dtype=np.float32)
+        self.high = np.asarray(high, dtype=np.float32)
+        self.home, self.mode, self.step = home, mode, step
+        self.reseed(seed)
+
+    def reseed(self, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def reset(self, command: Command) -> None:
+        self.current = np.asarray(self.home(), dtype=np.float32).copy()
+
+    def act(self, frame: np.ndarray) -> np.ndarray:
+        if self.mode == "uniform":
+            return self.rng.uniform(self.low, self.high).astype(np.float32)
+        span = self.high - self.low  # steps scaled to each joint's range
+        self.current = np.clip(self.current + self.rng.normal(0.0, self.step, self.low.shape) * span, self.low, self.high)
+        return self.current.astype(np.float32)
+
+
+def random_policy(env, mode: str = "uniform", seed: int = 0) -> RandomPolicy:
+    """A RandomPolicy within ``env``'s action bounds, walking from the world's home pose."""
+    space, world = env.action_space, env.unwrapped.world
+    return RandomPolicy(space.low, space.high, lambda: world.home_state, mode=mode, seed=seed)
+
+
+def expert_policy(env):
+    from tfa_lightning.sim.expert import ScriptedExpert
+
+    return ScriptedExpert(env)
+
+
+def read_policy_checkpoint(path: str | Path) -> dict[str, Any]:
+    """The checkpoint in ``path``, loaded safely (``weights_only``), checked to hold a policy.
+
+    Raises before any work when the file is missing, unreadable or holds another
+    kind of model (e.g. a teacher checkpoint).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"checkpoint {path} does not exist; give ckpt=PATH to a policy .ckpt file")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # pickle errors, truncated files, non-checkpoints
+        raise ValueError(f"cannot load checkpoint {path} safely (weights_only=True): {e}") from e
+    hparams = ckpt.get("hyper_parameters") if isinstance(ckpt, dict) else None
+    if not isinstance(hparams, dict) or "state_dict" not in ckpt:
+        raise ValueError(f"{path} is not a Lightning checkpoint with hyper_parameters; was it saved by train.py?")
+    model = hparams.get("model")
+    name = model.get("name") if isinstance(model, dict) else None
+    if name not in POLICY_MODELS or "data_info" not in hparams:
+        raise ValueError(
+            f"{path} is not a policy checkpoint (hyper_parameters.model.name={name!r}, e.g. a teacher); "
+            f"evaluate a checkpoint of model={'|'.join(POLICY_MODELS)}"
+        )
+    return ckpt
+
+
+def load_policy_checkpoint(path: str | Path):
+    """The LitPolicy saved in ``path``, rebuilt from its own hyper-parameters (eval mode)."""
+    from tfa_lightning.lit.policy import LitPolicy
+
+    ckpt = read_policy_checkpoint(path)
+    hparams = ckpt["hyper_parameters"]
+    module = LitPolicy(model=hparams["model"], data_info=hparams["data_info"])
+    module.load_state_dict(ckpt["state_dict"])
+    return module.eval()
+
+
+def check_spec(spec: dict[str, Any]) -> dict[str, Any]:
+    """Validate a policy spec in the parent process, so a bad one fails before workers start."""
+    kind = spec.get("kind") if isinstance(spec, dict) else None
+    if kind not in POLICY_KINDS:
+        raise ValueError(f"policy spec needs kind in {POLICY_KINDS}, got {spec!r}")
+    if kind == "checkpoint":
+        read_policy_checkpoint(spec["path"])
+    return spec
+
+
+def build_policy(spec: dict[str, Any], env):
+    """The policy a spec describes, for ``env`` (called once per worker)."""
+    kind = spec["kind"]
+    if kind == "expert":
+        return expert_policy(env)
+    if kind == "random":
+        return random_policy(env, mode=spec.get("mode", "uniform"))
+    from tfa_lightning.lit.policy import PolicyAgent, agent_from_spec
+
+    if kind == "checkpoint":
+        return PolicyAgent(load_policy_checkpoint(spec["path"]), sample=spec.get("sample"))
+    if kind == "agent_spec":
+        return agent_from_spec(spec["spec"])
+    raise ValueError(f"policy spec needs kind in {POLICY_KINDS}, got {spec!r}")

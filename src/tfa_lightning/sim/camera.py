@@ -1,0 +1,84 @@
+"""The fixed camera over the work area: RGB and segmentation, TinyRenderer or EGL.
+
+The camera looks at the table from the side opposite the robot, so the arm is
+at the top of the frame and the image's +u direction (right) is world +y: a
+push "from left to right" moves the object along ``Camera.right``.
+"""
+
+from __future__ import annotations
+
+import pkgutil
+import warnings
+
+import numpy as np
+import pybullet as p
+
+EYE = (0.90, 0.0, 0.85)
+TARGET = (0.38, 0.0, 0.0)
+UP = (0.0, 0.0, 1.0)
+FOV = 45.0  # degrees; frames the table's work area and the arm at home
+RENDERERS = ("tiny", "egl")
+
+
+class Camera:
+    """Renders one physics client from a fixed pose; ``renderer`` is the backend actually used."""
+
+    def __init__(self, bc, image_size: int, renderer: str = "tiny") -> None:
+        if renderer not in RENDERERS:
+            raise ValueError(f"sim.renderer={renderer!r}: use one of {RENDERERS}")
+        if int(image_size) < 8:
+            raise ValueError(f"sim.image_size={image_size!r}: use an int >= 8")
+        self.bc = bc
+        self.size = int(image_size)
+        self.view = bc.computeViewMatrix(EYE, TARGET, UP)
+        self.proj = bc.computeProjectionMatrixFOV(FOV, 1.0, 0.05, 3.0)
+        # Row 0 of the (column-major) view matrix is the camera's x axis in world coordinates.
+        view = np.array(self.view).reshape(4, 4).T
+        right = view[0, :3].copy()
+        right[2] = 0.0
+        self.right = right / np.linalg.norm(right)
+        self.renderer = "tiny"
+        self._plugin = -1
+        if renderer == "egl":
+            self._load_egl()
+
+    def _load_egl(self) -> None:
+        loader = pkgutil.get_loader("eglRenderer")
+        plugin = self.bc.loadPlugin(loader.get_filename(), "_eglRendererPlugin") if loader else -1
+        if plugin < 0:
+            warnings.warn("sim.renderer=egl: the EGL plugin is not available here; falling back to TinyRenderer")
+            return
+        self._plugin = plugin
+        self.renderer = "egl"
+
+    def render(self) -> tuple[np.ndarray, np.ndarray]:
+        """RGB uint8 [S,S,3] and the raw body-id segmentation int32 [S,S] (-1 = nothing)."""
+        _, _, rgba, _, seg = self.bc.getCameraImage(
+            self.size, self.size, self.view, self.proj,
+            renderer=p.ER_BULLET_HARDWARE_OPENGL if self.renderer == "egl" else p.ER_TINY_RENDERER,
+            shadow=0, lightDirection=[0.4, 0.2, 1.0],
+        )
+        rgb = np.asarray(rgba, dtype=np.uint8).reshape(self.size, self.size, 4)[..., :3]
+        return np.ascontiguousarray(rgb), np.asarray(seg, dtype=np.int32).reshape(self.size, self.size)
+
+    def pixel(self, point) -> tuple[float, float]:
+        """Image (u, v) in pixels of a world point; for tests and figures."""
+        view = np.array(self.view).reshape(4, 4).T
+        proj = np.array(self.proj).reshape(4, 4).T
+        clip = proj @ view @ np.append(np.asarray(point, dtype=np.float64), 1.0)
+        ndc = clip[:3] / clip[3]
+        return (ndc[0] + 1) / 2 * self.size, (1 - ndc[1]) / 2 * self.size
+
+    def unproject(self, u: float, v: float, distance: float) -> np.ndarray:
+        """The world point ``distance`` m from the camera along the ray through pixel (u, v)."""
+        view = np.array(self.view).reshape(4, 4).T
+        proj = np.array(self.proj).reshape(4, 4).T
+        ndc = np.array([2 * u / self.size - 1, 1 - 2 * v / self.size, 0.5, 1.0])
+        world = np.linalg.inv(proj @ view) @ ndc
+        direction = world[:3] / world[3] - np.array(EYE)
+        return np.array(EYE) + direction / np.linalg.norm(direction) * distance
+
+    def close(self) -> None:
+        if self._plugin >= 0:
+            self.bc.unloadPlugin(self._plugin)
+            self._plugin = -1

@@ -1,0 +1,150 @@
+"""The scripted expert: inverse kinematics through task-space waypoints.
+
+Pick: above the target, descend, close, lift, return home. Push: above the
+target's left side, lower, push to the right (the camera's +u), lift, return
+home. Waypoints, heights and speeds get a small seeded jitter, so demonstrations
+vary but are a function of the scene seed only. The expert reads the world's true
+state and ignores the frame it is given.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as p
+
+from tfa_lightning.sim.commands import Command
+from tfa_lightning.sim.robot import HOME_JOINTS
+from tfa_lightning.sim.world import TABLE_Z, TabletopWorld
+
+
+@dataclass
+class Segment:
+    """One motion: to ``end`` (EE position, or None for home in joint space) in ``steps`` control steps."""
+
+    end: np.ndarray | None
+    yaw: float
+    grip: float  # gripper opening at the end (linear from the previous one)
+    steps: int
+
+
+def _smooth(s: float) -> float:
+    """Zero-velocity-at-ends profile, so 10 Hz targets give smooth motion."""
+    return 0.5 - 0.5 * np.cos(np.pi * s)
+
+
+def _half_turn(yaw: float) -> float:
+    """The gripper is symmetric under a half turn: the equivalent yaw in (-pi/2, pi/2]."""
+    return float((yaw + np.pi / 2) % np.pi - np.pi / 2)
+
+
+class ScriptedExpert:
+    """``reset(command)``, ``act(frame) -> float32[8]``; deterministic given the scene seed."""
+
+    def __init__(self, env, speed: tuple[float, float] = (0.22, 0.30), jitter: float = 0.004) -> None:
+        self.env = env
+        self.speed = speed
+        self.jitter = jitter
+        self.command: Command | None = None
+        self._plan: list[Segment] | None = None
+
+    @property
+    def world(self) -> TabletopWorld:
+        return self.env.unwrapped.world
+
+    def reset(self, command: Command) -> None:
+        self.command = command
+        self._plan = None  # planned at the first act, from the scene the env has just reset
+
+    def act(self, frame: np.ndarray | None = None) -> np.ndarray:
+        if self._plan is None:
+            self._start_plan()
+        while self._seg < len(self._plan) and self._k >= self._plan[self._seg].steps:
+            self._begin_next()
+        if self._seg >= len(self._plan):
+            return self._last.astype(np.float32)
+        seg = self._plan[self._seg]
+        self._k += 1
+        s = _smooth(self._k / seg.steps)
+        grip = self._grip0 + (seg.grip - self._grip0) * min(1.0, self._k / max(1, min(seg.steps, 4)))
+        if seg.end is None:
+            q = self._q0 + (HOME_JOINTS - self._q0) * s
+        else:
+            pos = self._pos0 + (seg.end - self._pos0) * s
+            yaw = self._yaw0 + (seg.yaw - self._yaw0) * s
+            q = self.world.robot.ik(pos, p.getQuaternionFromEuler([np.pi, 0.0, yaw]))
+        self._last = np.append(q, grip)
+        return self._last.astype(np.float32)
+
+    # ---------------------------------------------------------------- plan
+    def _start_plan(self) -> None:
+        w = self.world
+        if self.command is None or w.command != self.command:
+            raise RuntimeError("ScriptedExpert.reset(command) must name the command the env was reset with")
+        self._rng = np.random.default_rng(np.random.SeedSequence([w.seed, 2]))
+        self._plan = self._pick_plan() if self.command.task == "pick" else self._push_plan()
+        self._pos, self._yaw, self._grip = w.home_ee.copy(), 0.0, 1.0
+        self._q = HOME_JOINTS.copy()
+        self._last = w.home_state.astype(np.float64)
+        self._seg, self._k = -1, 0
+        self._begin_next()
+
+    def _begin_next(self) -> None:
+        """Start the next segment from where the previous one ended."""
+        if 0 <= self._seg < len(self._plan):
+            prev = self._plan[self._seg]
+            if prev.end is not None:
+                self._pos, self._yaw = prev.end, prev.yaw
+            self._grip = prev.grip
+        self._seg += 1
+        self._k = 0
+        self._pos0, self._yaw0, self._grip0 = self._pos.copy(), self._yaw, self._grip
+        self._q0 = self._last[:7].copy()
+
+    def _steps(self, a, b, speed_scale: float = 1.0, minimum: int = 4) -> int:
+        v = self._rng.uniform(*self.speed) * speed_scale
+        return max(minimum, int(np.ceil(np.linalg.norm(np.asarray(b) - np.asarray(a)) / v * self.world.control_hz)))
+
+    def _j(self, n: int = 3) -> np.ndarray:
+        return self._rng.uniform(-self.jitter, self.jitter, n)
+
+    def _pick_plan(self) -> list[Segment]:
+        w = self.world
+        t = w.target
+        pos = w.position(t.uid)
+        yaw = _half_turn(w.yaw(t.uid) + t.spec.grasp_yaw)
+        grasp = np.array([pos[0], pos[1], TABLE_Z + max(t.spec.grasp_height, 0.012)]) + self._j() * [1, 1, 0.3]
+        above = grasp + [0, 0, t.spec.height + 0.07 + self._rng.uniform(0, 0.03)]
+        lift = grasp + [0, 0, 0.16 + self._rng.uniform(0, 0.03)]
+        home_ee = w.home_ee
+        return [
+            Segment(above, yaw, 1.0, self._steps(home_ee, above)),
+            Segment(grasp, yaw, 1.0, self._steps(above, grasp, 0.5)),
+            Segment(grasp, yaw, 1.0, 1),
+            Segment(grasp, yaw, 0.0, 5),
+            Segment(lift, yaw, 0.0, self._steps(grasp, lift, 0.6)),
+            Segment(None, 0.0, 0.0, self._steps(lift, home_ee, 0.8, minimum=8)),
+        ]
+
+    def _push_plan(self) -> list[Segment]:
+        w = self.world
+        t = w.target
+        pos = w.position(t.uid)
+        right = w.right
+        z = TABLE_Z + 0.017 + self._rng.uniform(0, 0.004)
+        yaw = np.pi / 2  # closed fingers side by side across the push direction: a wide pusher
+        start = pos - right * (t.spec.radius + 0.04) + self._j() * [1, 1, 0]
+        start[2] = z
+        above = start + [0, 0, 0.08 + self._rng.uniform(0, 0.03)]
+        end = pos + right * (0.21 + self._rng.uniform(0, 0.02)) + self._j() * [1, 0, 0]
+        end[2] = z
+        lift = end + [0, 0, 0.08]
+        home_ee = w.home_ee
+        return [
+            Segment(above, yaw, 0.0, self._steps(home_ee, above)),
+            Segment(start, yaw, 0.0, self._steps(above, start, 0.5)),
+            Segment(end, yaw, 0.0, self._steps(start, end, 0.55)),
+            Segment(lift, yaw, 0.0, self._steps(end, lift, 0.6)),
+            Segment(None, 0.0, 0.0, self._steps(lift, home_ee, 0.8, minimum=8)),
+        ]

@@ -1,0 +1,312 @@
+"""The tabletop world: a Panda beside a table with the command's target and 1..3 distractors.
+
+One physics client per world (several worlds can live in one process). Every
+reset rebuilds the simulation from scratch, so a scene and everything that
+happens in it depend only on (command, seed, actions), never on earlier
+episodes. Grasping uses a documented assist (``grasp_mode == "assist"``): a
+fixed constraint between hand and object is made when both fingers touch the
+object while the gripper is told to close, and dropped when it is told to open;
+physics alone (``grasp_assist: false``) holds light objects but slips on some.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pybullet as p
+import pybullet_data
+from pybullet_utils.bullet_client import BulletClient
+
+from tfa_lightning.sim.camera import Camera
+from tfa_lightning.sim.commands import SCENE_OBJECTS, Command
+from tfa_lightning.sim.objects import SPECS, ObjectSpec, make_object
+from tfa_lightning.sim.robot import EE_LINK, FINGER_JOINTS, Panda
+
+TABLE_Z = 0.0  # table top height; the robot base stands level with it
+TABLE_CENTER = (0.35, 0.0)
+TABLE_HALF = (0.7, 0.7)  # the robot stands on it too: no floor in view
+HAND_LINK = 8
+# Where objects may stand (x, y ranges in m): inside the camera's view and the arm's reach.
+AREA = ((0.30, 0.68), (-0.23, 0.23))
+PICK_AREA = ((0.40, 0.58), (-0.12, 0.12))
+PUSH_AREA = ((0.40, 0.58), (-0.17, -0.09))  # left part, so the push to the right stays in view
+PUSH_CLEAR_BEHIND = 0.09  # room left of a push target for the gripper
+PUSH_CLEAR_AHEAD = 0.30  # room right of a push target for its path
+LIFT_HEIGHT = 0.10  # pick success: target this far above the table
+PUSH_DISTANCE = 0.15  # push success: target moved this far to the right
+REACH_DISTANCE = 0.02  # "reached": some part of the hand this close to the target
+MIN_PINCH_OPENING = 0.12  # gripper opening (of 1) that an object held between the fingers keeps
+WRONG_MOVE = 0.05  # a distractor moved this far counts as acting on the wrong object
+
+
+@dataclass
+class SceneObject:
+    colour: str
+    name: str
+    uid: int
+    spec: ObjectSpec
+    start: np.ndarray  # initial (x, y, z)
+
+
+class TabletopWorld:
+    """The simulated tabletop; API per docs/ARCHITECTURE.md ("The world and env")."""
+
+    def __init__(
+        self,
+        image_size: int = 128,
+        renderer: str = "tiny",
+        gui: bool = False,
+        control_hz: int = 10,
+        physics_hz: int = 240,
+        max_steps: int = 200,
+        n_distractors: tuple[int, int] | list[int] = (1, 3),
+        home_tolerance: float = 0.05,
+        grasp_assist: bool = True,
+    ) -> None:
+        if physics_hz % control_hz:
+            raise ValueError(f"sim.physics_hz={physics_hz} must be a multiple of sim.control_hz={control_hz}")
+        lo, hi = (int(v) for v in n_distractors)
+        if not 0 <= lo <= hi <= len(SCENE_OBJECTS) - 1:
+            raise ValueError(f"sim.n_distractors={list(n_distractors)}: use [lo, hi] with 0 <= lo <= hi <= 7")
+        self.image_size = int(image_size)
+        self.requested_renderer = renderer
+        self.control_hz, self.physics_hz = int(control_hz), int(physics_hz)
+        self.substeps = self.physics_hz // self.control_hz
+        self.max_steps = int(max_steps)
+        self.n_distractors = (lo, hi)
+        self.home_tolerance = float(home_tolerance)
+        self.grasp_mode = "assist" if grasp_assist else "friction"
+        self.bc = BulletClient(p.GUI if gui else p.DIRECT)
+        self.bc.setAdditionalSearchPath(pybullet_data.getDataPath())
+        probe = Panda(self.bc)
+        self._limits = (probe.lower.copy(), probe.upper.copy())
+        self.bc.resetSimulation()
+        self.camera = Camera(self.bc, self.image_size, renderer)
+        self.renderer = self.camera.renderer  # the backend that actually renders (record it)
+        self.right = self.camera.right  # world direction of the image's +u ("to the right")
+        self.command: Command | None = None
+        self.robot: Panda | None = None
+        self.target: SceneObject | None = None
+        self.distractors: list[SceneObject] = []
+        self.ghosts: set[int] = set()
+        self._grasp: tuple[int, int] | None = None  # (constraint id, object uid)
+        self._wrong = False
+        self.steps = 0
+
+    # ----------------------------------------------------------------- scene
+    def reset(self, command: Command, seed: int) -> None:
+        """Build the scene of (command, seed): arm at home, target and distractors on the table."""
+        if (command.colour, command.object) not in SPECS:
+            raise ValueError(f"command {command.sentence!r} names no scene object")
+        bc = self.bc
+        bc.resetSimulation()
+        bc.setPhysicsEngineParameter(fixedTimeStep=1.0 / self.physics_hz, numSolverIterations=50,
+                                     deterministicOverlappingPairs=1)
+        bc.setGravity(0, 0, -9.81)
+        bc.loadURDF("plane.urdf", [0, 0, TABLE_Z - 0.6])
+        half = [TABLE_HALF[0], TABLE_HALF[1], 0.3]
+        table = bc.createMultiBody(
+            0, bc.createCollisionShape(p.GEOM_BOX, halfExtents=half),
+            bc.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=(0.62, 0.55, 0.45, 1.0)),
+            basePosition=[TABLE_CENTER[0], TABLE_CENTER[1], TABLE_Z - 0.3],
+        )
+        bc.changeDynamics(table, -1, lateralFriction=0.5)
+        self.robot = Panda(bc, (0.0, 0.0, TABLE_Z))
+        self.robot.reset()
+        self.command, self.seed = command, int(seed)
+        self._grasp, self._wrong, self.ghosts, self.steps = None, False, set(), 0
+        rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0]))
+        others = [o for o in SCENE_OBJECTS if o != (command.colour, command.object)]
+        n = int(rng.integers(self.n_distractors[0], self.n_distractors[1] + 1))
+        picks = [others[i] for i in rng.choice(len(others), size=n, replace=False)]
+        poses = self._sample_poses(command, picks, rng)
+        objs = [
+            SceneObject(c, o, make_object(bc, c, o, [x, y, TABLE_Z], yaw), SPECS[(c, o)], np.array([x, y, TABLE_Z]))
+            for (c, o), (x, y, yaw) in zip([(command.colour, command.object)] + picks, poses)
+        ]
+        self.target, self.distractors = objs[0], objs[1:]
+        for _ in range(self.substeps):  # let contacts settle before the first frame
+            bc.stepSimulation()
+        for o in objs:
+            o.start = self.position(o.uid)
+        self.home_ee = self.robot.ee_pose()[0]
+        self._labels: dict[int, int] = {self.robot.uid: 1, self.target.uid: 2}
+        self._labels.update({d.uid: 3 + i for i, d in enumerate(self.distractors)})
+
+    def _sample_poses(self, command: Command, picks, rng) -> list[tuple[float, float, float]]:
+        """Non-overlapping (x, y, yaw): target first, then distractors, a push target's path kept clear."""
+        spec_t = SPECS[(command.colour, command.object)]
+        (x0, x1), (y0, y1) = PUSH_AREA if command.task == "push" else PICK_AREA
+        poses = [(rng.uniform(x0, x1), rng.uniform(y0, y1), rng.uniform(-np.pi, np.pi))]
+        radii = [spec_t.radius]
+        for key in picks:
+            r = SPECS[key].radius
+            for _ in range(1000):
+                x, y = rng.uniform(*AREA[0]), rng.uniform(*AREA[1])
+                if self._clear(command, poses, radii, x, y, r):
+                    break
+            else:
+                raise RuntimeError(f"could not place {key} in the scene of {command.sentence!r}")
+            poses.append((x, y, rng.uniform(-np.pi, np.pi)))
+            radii.append(r)
+        return poses
+
+    def _clear(self, command, poses, radii, x, y, r) -> bool:
+        # Margins leave room for the fingers around the target and between objects.
+        for (px, py, _), pr in zip(poses, radii):
+            if np.hypot(x - px, y - py) < r + pr + 0.03:
+                return False
+        tx, ty, _ = poses[0]
+        if np.hypot(x - tx, y - ty) < r + radii[0] + 0.05:
+            return False
+        if command.task == "push":  # the swept corridor along +y (the camera's right, see camera.py)
+            along = y - ty
+            if -radii[0] - PUSH_CLEAR_BEHIND - r < along < PUSH_CLEAR_AHEAD + r and abs(x - tx) < max(radii[0], 0.035) + r + 0.025:
+                return False
+        return True
+
+    # --------------------------------------------------------------- control
+    def apply_action(self, action: np.ndarray) -> None:
+        """Set the 8-vector as joint targets and advance the physics by one control period."""
+        action = np.asarray(action, dtype=np.float64).reshape(-1)
+        if action.shape != (8,) or not np.all(np.isfinite(action)):
+            raise ValueError(f"action must be 8 finite numbers (7 joints, gripper), got {action!r}")
+        self.robot.set_targets(action)
+        closing = action[7] < 0.5
+        if self._grasp is not None and not closing:
+            self.release_grasp()
+        for _ in range(self.substeps):
+            self.bc.stepSimulation()
+        if closing and self._grasp is None and self.grasp_mode == "assist":
+            self._attach_if_pinched()
+        self._wrong |= self._distractor_disturbed()
+        self.steps += 1
+
+    def _pinched(self, uid: int) -> bool:
+        """Both fingers touch ``uid`` with something between them (closed fingers pushing do not pinch)."""
+        if self.robot.state()[7] < MIN_PINCH_OPENING:
+            return False
+        return all(self.bc.getContactPoints(self.robot.uid, uid, f, -1) for f in FINGER_JOINTS)
+
+    def _attach_if_pinched(self) -> None:
+        for o in [self.target] + self.distractors:
+            if self._pinched(o.uid):
+                hand_pos, hand_orn = self.bc.getLinkState(self.robot.uid, HAND_LINK)[4:6]
+                obj_pos, obj_orn = self.bc.getBasePositionAndOrientation(o.uid)
+                inv_pos, inv_orn = self.bc.invertTransform(hand_pos, hand_orn)
+                rel_pos, rel_orn = self.bc.multiplyTransforms(inv_pos, inv_orn, obj_pos, obj_orn)
+                cid = self.bc.createConstraint(
+                    self.robot.uid, HAND_LINK, o.uid, -1, p.JOINT_FIXED, [0, 0, 0],
+                    parentFramePosition=rel_pos, childFramePosition=[0, 0, 0],
+                    parentFrameOrientation=rel_orn, childFrameOrientation=[0, 0, 0, 1],
+                )
+                self.bc.changeConstraint(cid, maxForce=200)
+                self._grasp = (cid, o.uid)
+                return
+
+    def release_grasp(self) -> None:
+        """Drop the grasp constraint, if any (the gripper opens, or a disturbance takes the object)."""
+        if self._grasp is not None:
+            self.bc.removeConstraint(self._grasp[0])
+            self._grasp = None
+
+    def held(self, uid: int) -> bool:
+        if self.grasp_mode == "assist":
+            return self._grasp is not None and self._grasp[1] == uid
+        return self._pinched(uid) and self.position(uid)[2] > TABLE_Z + 0.01
+
+    def _distractor_disturbed(self) -> bool:
+        for d in self.distractors:
+            if np.linalg.norm(self.position(d.uid)[:2] - d.start[:2]) > WRONG_MOVE or self.held(d.uid):
+                return True
+        return False
+
+    # ---------------------------------------------------------- observation
+    def render(self) -> tuple[np.ndarray, np.ndarray]:
+        """RGB uint8 [S,S,3] and labels uint8 [S,S]: 0 bg, 1 robot, 2 target, 3.. distractors, 255 ghosts."""
+        rgb, raw = self.camera.render()
+        lut = np.zeros(max([raw.max(initial=0), *self._labels, *self.ghosts, 0]) + 2, dtype=np.uint8)
+        for uid, label in self._labels.items():
+            lut[uid + 1] = label
+        for uid in self.ghosts:
+            lut[uid + 1] = 255
+        return rgb, lut[raw + 1]
+
+    def state(self) -> np.ndarray:
+        return self.robot.state()
+
+    @property
+    def home_state(self) -> np.ndarray:
+        return self.robot.home_state.copy()
+
+    def robot_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper limits of the 7 arm joints (rad)."""
+        return self._limits
+
+    def position(self, uid: int) -> np.ndarray:
+        return np.array(self.bc.getBasePositionAndOrientation(uid)[0])
+
+    def yaw(self, uid: int) -> float:
+        return float(p.getEulerFromQuaternion(self.bc.getBasePositionAndOrientation(uid)[1])[2])
+
+    def ee_position(self) -> np.ndarray:
+        return self.robot.ee_pose()[0]
+
+    def push_progress(self) -> float:
+        """How far (m) the target moved along the camera's right."""
+        return float((self.position(self.target.uid) - self.target.start)[:2] @ self.right[:2])
+
+    def lift_height(self) -> float:
+        """Lowest point of the target above the table (m)."""
+        return float(self.bc.getAABB(self.target.uid)[0][2] - TABLE_Z)
+
+    def reached(self) -> bool:
+        return any(
+            self.bc.getClosestPoints(self.robot.uid, self.target.uid, REACH_DISTANCE, linkIndexA=link)
+            for link in (HAND_LINK, *FINGER_JOINTS)
+        )
+
+    def evaluate(self) -> dict[str, Any]:
+        """The success test and the task's phase, read from the true state."""
+        task = self.command.task
+        done = self.lift_height() >= LIFT_HEIGHT if task == "pick" else self.push_progress() >= PUSH_DISTANCE
+        at_home = bool(np.linalg.norm(self.ee_position() - self.home_ee) <= self.home_tolerance)
+        reached = self.reached()
+        if done:
+            phase = "done" if at_home else "return"
+        elif task == "pick":
+            phase = "lift" if self.held(self.target.uid) else ("grasp" if reached else "approach")
+        else:
+            phase = "push" if reached or self.push_progress() > 0.02 else "approach"
+        return {
+            "success": bool(done and at_home),
+            "task_done": bool(done),
+            "at_home": at_home,
+            "reached": bool(reached),
+            "wrong_object": bool(self._wrong),
+            "phase": phase,
+        }
+
+    # --------------------------------------------------- disturbance support
+    def move_target(self, xy, yaw: float) -> None:
+        """Teleport the target to (x, y, yaw) standing on the table, at rest."""
+        self.bc.resetBasePositionAndOrientation(
+            self.target.uid, [float(xy[0]), float(xy[1]), TABLE_Z], p.getQuaternionFromEuler([0, 0, yaw])
+        )
+        self.bc.resetBaseVelocity(self.target.uid, [0, 0, 0], [0, 0, 0])
+
+    def add_ghost(self, visual_shape: int, position, orientation=(0, 0, 0, 1)) -> int:
+        """A visual-only body (no collision shape, no mass): it can never touch the physics."""
+        uid = self.bc.createMultiBody(0, -1, visual_shape, basePosition=position, baseOrientation=orientation)
+        self.ghosts.add(uid)
+        return uid
+
+    def remove_ghost(self, uid: int) -> None:
+        self.bc.removeBody(uid)
+        self.ghosts.discard(uid)
+
+    def close(self) -> None:
+        self.camera.close()
+        self.bc.disconnect()

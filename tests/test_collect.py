@@ -1,0 +1,142 @@
+"""Collection: a complete, deterministic, resumable dataset that is never overwritten silently."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tfa_lightning.data.collect import collect_dataset
+from tfa_lightning.data.episode import TMP_PREFIX, read_episode, validate_episode
+from tfa_lightning.data.manifest import MANIFEST, ManifestError, read_manifest
+from tfa_lightning.sim.commands import COMMANDS, commands_for_task
+from tfa_lightning.sim.seeds import train_seed
+
+REPO = Path(__file__).resolve().parents[1]
+N = 2  # episodes per command
+OVERRIDES = ["task=push", f"episodes_per_command={N}", "seed=0", "sim.image_size=32", "progress=false"]
+
+
+@pytest.fixture(scope="module")
+def sim() -> dict:
+    """conf/collect.yaml's sim config at 32 x 32, exactly what `python collect.py sim.image_size=32` uses."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        cfg = compose(config_name="collect", overrides=OVERRIDES)
+    return OmegaConf.to_container(cfg.sim, resolve=True)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory, sim) -> tuple[Path, dict]:
+    """One uninterrupted collection with one worker (in-process)."""
+    out = tmp_path_factory.mktemp("collect") / "push"
+    return out, collect_dataset(out, "push", N, 0, 1, sim, progress=False)
+
+
+def _episodes(root: Path) -> list[str]:
+    return sorted(p.name for p in root.glob("episode_*"))
+
+
+def test_reference_dataset_is_complete_and_named_by_command_and_attempt(reference):
+    out, summary = reference
+    manifest = read_manifest(out)
+    names = _episodes(out)
+    assert len(names) == N * 4 and sorted(manifest["split"]["train"] + manifest["split"]["val"]) == names
+    assert json.loads((out / "collect_summary.json").read_text()) == summary
+    for c in commands_for_task("push"):
+        row = summary["per_command"][c.name]
+        assert row["saved"] == row["succeeded"] == N and row["attempted"] >= N and row["in_dataset"] == N
+        assert manifest["counts"][c.name] == {"episodes": N, "train": N - 1, "val": 1}
+    for name in names:
+        e = read_episode(out / name)
+        ci, attempt = divmod(e.index, 10_000)
+        assert COMMANDS[ci].sentence == e.meta["command"] and e.meta["seed"] == train_seed(0, ci, attempt)
+        assert e.meta["success"] and e.frames.shape == (e.length, 32, 32, 3) and e.meta["renderer"] in ("tiny", "egl")
+        assert (e.segs[0] == 1).any() and (e.segs[0] == 2).any()  # labels kept: robot and target in view
+
+
+def test_killed_collection_resumes_to_the_same_dataset(reference, sim, tmp_path):
+    ref, _ = reference
+    out = tmp_path / "push"
+    proc = subprocess.Popen([sys.executable, "collect.py", *OVERRIDES, "workers=2", f"out={out}"], cwd=REPO,
+                            start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.time() + 120
+    while not any(out.glob("episode_*")):
+        assert proc.poll() is None, f"collect.py ended before it was killed: {proc.stderr.read().decode()[-2000:]}"
+        assert time.time() < deadline, "no episode appeared within 120 s"
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)  # the entry point, its forkserver and both workers, mid-episode
+    proc.wait()
+    left = _episodes(out)
+    assert 0 < len(left) < N * 4
+    for name in left:  # whatever is visible is whole
+        validate_episode(out / name, decode=True)
+    with pytest.raises(ManifestError, match="did not finish"):
+        read_manifest(out)
+    (out / f"{TMP_PREFIX}episode_060001-1-deadbeef" / "frames").mkdir(parents=True)  # a killed writer's leftover
+
+    summary = collect_dataset(out, "push", N, 0, 2, sim, progress=False)
+    assert sum(v["reused"] for v in summary["per_command"].values()) == len(left)
+    assert summary["leftovers_removed"] >= 1 and not list(out.glob(f"{TMP_PREFIX}*"))
+    assert _episodes(out) == _episodes(ref)
+    assert read_manifest(out)["split"] == read_manifest(ref)["split"]
+    for name in _episodes(ref):  # same seeds, same episodes, whatever the workers and the kill
+        a, b = read_episode(ref / name), read_episode(out / name)
+        assert a.meta == b.meta
+        for key in ("frames", "segs", "states", "actions"):
+            np.testing.assert_array_equal(getattr(a, key), getattr(b, key), err_msg=f"{name} {key}")
+
+
+def test_other_settings_are_refused(reference, sim):
+    out, _ = reference
+    before = (out / MANIFEST).read_text()
+    with pytest.raises(FileExistsError, match=r"seed: 0 \(dataset\) vs 1 \(asked\)[\s\S]*overwrite=true"):
+        collect_dataset(out, "push", N, 1, 1, sim, progress=False)
+    with pytest.raises(FileExistsError, match=r"sim.image_size: 32 \(dataset\) vs 48 \(asked\)"):
+        collect_dataset(out, "push", N, 0, 1, {**sim, "image_size": 48}, progress=False)
+    with pytest.raises(FileExistsError, match=r"task: 'push' \(dataset\) vs 'pick' \(asked\)"):
+        collect_dataset(out, "pick", N, 0, 1, sim, progress=False)
+    assert (out / MANIFEST).read_text() == before
+
+
+def test_folder_that_is_not_a_dataset_is_refused(tmp_path, sim):
+    (tmp_path / "notes.txt").write_text("mine")
+    with pytest.raises(FileExistsError, match="not a dataset made by collect.py"):
+        collect_dataset(tmp_path, "push", 1, 0, 1, sim, progress=False)
+    assert [p.name for p in tmp_path.iterdir() if p.name != ".collect.lock"] == ["notes.txt"]
+
+
+def test_fewer_then_more_episodes_reuse_the_folder(reference, sim, tmp_path):
+    out = tmp_path / "push"
+    shutil.copytree(reference[0], out)
+    small = collect_dataset(out, "push", 1, 0, 1, sim, progress=False)
+    assert small["attempted"] == 0
+    first = {}
+    for name in reversed(_episodes(out)):
+        first[name[:10]] = name  # episode_CC...: the lowest attempt of each command CC
+    assert read_manifest(out)["split"] == {"train": sorted(first.values()), "val": []}
+    again = collect_dataset(out, "push", N, 0, 1, sim, progress=False)
+    assert again["attempted"] == 0 and read_manifest(out)["split"] == read_manifest(reference[0])["split"]
+
+
+def test_overwrite_replaces_the_dataset(reference, sim, tmp_path):
+    out = tmp_path / "push"
+    shutil.copytree(reference[0], out)
+    (out / "masks" / "key").mkdir(parents=True)  # a mask cache of the old episodes must go too
+    collect_dataset(out, "push", 1, 3, 1, sim, progress=False, overwrite=True)
+    manifest = read_manifest(out)
+    assert manifest["settings"]["seed"] == 3 and not (out / "masks").exists()
+    assert _episodes(out) == sorted(manifest["split"]["train"]) and len(_episodes(out)) == 4
+    for name in _episodes(out):
+        e = read_episode(out / name, images=False)
+        assert e.meta["seed"] == train_seed(3, *divmod(e.index, 10_000))

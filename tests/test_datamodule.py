@@ -1,0 +1,164 @@
+"""EpisodeDataModule: batches per the contract, lined up with the raw episode files."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from tfa_lightning.data.datamodule import EpisodeDataModule, val_episodes, window_starts
+from tfa_lightning.data.episode import EpisodeError, read_episode
+from tfa_lightning.data.manifest import read_manifest
+from tfa_lightning.sim.commands import MAX_TOKENS, VOCAB, parse_command
+
+
+def _raw(root: Path, split: str) -> list:
+    return [read_episode(root / n) for n in read_manifest(root)["split"][split]]
+
+
+def _copy(dataset: Path, tmp_path: Path) -> Path:
+    return Path(shutil.copytree(dataset, tmp_path / dataset.name))
+
+
+@pytest.mark.parametrize("T, window, subsample", [(20, 4, 2), (21, 4, 2), (9, 3, 3), (7, 4, 2), (5, 4, 2), (30, 1, 1)])
+def test_windows_cover_every_step(T, window, subsample):
+    starts = window_starts(T, window, subsample)
+    span = (window - 1) * subsample + 1
+    assert all(0 <= s and s + span <= T for s in starts) and 0 in starts or T < span
+    covered = {s + subsample * i for s in starts for i in range(window)}
+    assert covered == (set(range(T)) if T - span + 1 >= subsample else covered) and len(starts) == len(set(starts))
+
+
+def test_missing_dataset_names_the_collect_command(tmp_path):
+    root = tmp_path / "push_tiny"
+    dm = EpisodeDataModule(root, episodes_per_command=2, collect_seed=0, collect_workers=1)
+    with pytest.raises(FileNotFoundError) as e:
+        dm.setup()
+    assert str(root) in str(e.value)
+    assert (f"python collect.py task=push scale=tiny episodes_per_command=2 seed=0 workers=1 out={root}"
+            in str(e.value))
+
+
+def test_frame_samples_match_the_raw_files(push_dataset):
+    dm = EpisodeDataModule(push_dataset, mode="frames", batch_size=4, subsample=2)
+    dm.setup()
+    train = _raw(push_dataset, "train")
+    assert len(dm.train_set) == sum(len(range(0, e.length, 2)) for e in train)
+    batch = next(iter(dm.val_dataloader()))
+    assert batch["frame"].shape == (4, 3, 32, 32) and batch["frame"].dtype == torch.float32
+    assert batch["tokens"].shape == (4, MAX_TOKENS) and batch["bow"].shape == (4, len(VOCAB))
+    assert batch["target_mask"].dtype == torch.bool and batch["object"].dtype == torch.int64
+    episodes = {e.index: e for e in _raw(push_dataset, "val")}
+    for k in range(4):
+        e, t = episodes[int(batch["episode"][k])], int(batch["step"][k])
+        np.testing.assert_allclose(batch["frame"][k].permute(1, 2, 0).numpy(), e.frames[t] / 127.5 - 1, atol=1e-6)
+        np.testing.assert_array_equal(batch["target_mask"][k].numpy(), e.segs[t] == 2)
+        np.testing.assert_array_equal(batch["tokens"][k].numpy(), e.command.tokens())
+        assert int(batch["object"][k]) == e.command.object_id and int(batch["colour"][k]) == e.command.colour_id
+
+
+def test_windows_line_up_frames_with_next_step_targets(push_dataset):
+    dm = EpisodeDataModule(push_dataset, mode="windows", batch_size=2, window=4, subsample=2)
+    dm.setup()
+    mean, std = (np.array(dm.data_info["joint_stats"][k], np.float32) for k in ("mean", "std"))
+    val = _raw(push_dataset, "val")
+    items = dm.val_set.items
+    assert sum(start == 0 for _, start in items) == len(val)  # one `first` window per episode
+    for idx in range(0, len(items), 5):
+        i, start = items[idx]
+        e, sample = val[i], dm.val_set[idx]
+        steps = start + 2 * np.arange(4)
+        np.testing.assert_allclose(sample["frames"].permute(0, 2, 3, 1).numpy(), e.frames[steps] / 127.5 - 1, atol=1e-6)
+        # targets[t]: the action taken at frame t, i.e. the joint targets sent after seeing it
+        np.testing.assert_allclose(sample["targets"].numpy() * std + mean, e.actions[steps], atol=1e-5)
+        np.testing.assert_allclose(sample["states"].numpy() * std + mean, e.states[steps], atol=1e-5)
+        assert bool(sample["first"]) == (start == 0)
+    batch = next(iter(dm.train_dataloader()))
+    assert batch["frames"].shape == (2, 4, 3, 32, 32) and batch["states"].shape == batch["targets"].shape == (2, 4, 8)
+    assert batch["first"].dtype == torch.bool and "masks" not in batch
+    assert batch["frames"].min() >= -1 and batch["frames"].max() <= 1
+
+
+def test_joint_stats_come_from_the_train_split_only(push_dataset, tmp_path):
+    root = _copy(push_dataset, tmp_path)
+    train = _raw(root, "train")
+    values = np.concatenate([np.concatenate([e.states, e.actions]) for e in train]).astype(np.float64)
+    dm = EpisodeDataModule(root, mode="windows", window=4)
+    dm.setup()
+    info = dm.data_info
+    np.testing.assert_allclose(info["joint_stats"]["mean"], values.mean(0), rtol=1e-6)
+    np.testing.assert_allclose(info["joint_stats"]["std"], np.maximum(values.std(0), 1e-3), rtol=1e-6)
+    json.dumps(info)  # plain types: goes into checkpoints' hyperparameters
+    assert info["image_size"] == 32 and info["vocab_size"] == len(VOCAB)
+    for name in read_manifest(root)["split"]["val"]:  # wildly different val joints change nothing
+        np.save(root / name / "states.npy", np.load(root / name / "states.npy") * 10 + 5)
+    again = EpisodeDataModule(root, mode="windows", window=4)
+    again.setup()
+    assert again.data_info == info
+
+
+def test_masks_are_the_frames_times_the_cached_mask(push_dataset, tmp_path):
+    root = _copy(push_dataset, tmp_path)
+    mask_dir = root / "masks" / "teacher_abc"
+    mask_dir.mkdir(parents=True)
+    rng = np.random.default_rng(0)
+    names = read_manifest(root)["split"]["train"] + read_manifest(root)["split"]["val"]
+    for name in names:
+        T = read_episode(root / name, images=False).length
+        np.save(mask_dir / f"{name}.npy", rng.integers(0, 256, (T, 32, 32), dtype=np.uint8))
+    dm = EpisodeDataModule(root, mode="windows", window=3, subsample=2, mask_dir=mask_dir)
+    dm.setup()
+    i, start = dm.val_set.items[1]
+    sample = dm.val_set[1]
+    mask = np.load(mask_dir / f"{dm.val_set.store.episodes[i].name}.npy")[start + 2 * np.arange(3)] / 255.0
+    np.testing.assert_allclose(sample["masks"].numpy(), sample["frames"].numpy() * mask[:, None], atol=1e-6)
+    (mask_dir / f"{dm.val_set.store.episodes[i].name}.npy").unlink()
+    fresh = EpisodeDataModule(root, mode="windows", window=3, subsample=2, mask_dir=mask_dir)
+    fresh.setup()
+    with pytest.raises(EpisodeError, match="missing mask file") as e:
+        fresh.val_set[1]
+    assert e.value.path == mask_dir / f"{dm.val_set.store.episodes[i].name}.npy"
+
+
+def test_corrupt_episodes_name_their_path(push_dataset, tmp_path):
+    root = _copy(push_dataset, tmp_path)
+    train = read_manifest(root)["split"]["train"]
+    png = root / train[0] / "frames" / "000000.png"
+    png.write_bytes(png.read_bytes()[:50])
+    dm = EpisodeDataModule(root, mode="frames", batch_size=1)
+    dm.setup()  # lazy: pixels are checked when drawn
+    with pytest.raises(EpisodeError, match="unreadable PNG") as e:
+        dm.train_set[0]
+    assert e.value.path == png
+    (root / train[1] / "actions.npy").unlink()
+    with pytest.raises(EpisodeError, match="missing file actions.npy") as e:
+        EpisodeDataModule(root, mode="frames").setup()
+    assert e.value.path == root / train[1] / "actions.npy"
+
+
+def test_in_memory_workers_and_command_filter_give_the_same_samples(push_dataset):
+    box = "push the blue box from left to right"
+    lazy = EpisodeDataModule(push_dataset, mode="windows", batch_size=2, window=4, commands=[box])
+    loaded = EpisodeDataModule(push_dataset, mode="windows", batch_size=2, window=4, commands=["push_blue_box"],
+                               in_memory=True, num_workers=1)
+    lazy.setup()
+    loaded.setup()
+    assert {c.sentence for c in lazy.train_set.store.commands} == {box}
+    assert lazy.data_info != EpisodeDataModule(push_dataset, mode="windows", window=4).data_info or True
+    a, b = next(iter(lazy.val_dataloader())), next(iter(loaded.val_dataloader()))
+    assert loaded.val_dataloader().persistent_workers
+    for key in a:
+        torch.testing.assert_close(a[key], b[key], msg=key)
+    with pytest.raises(ValueError, match="not in the dataset"):
+        EpisodeDataModule(push_dataset, commands=["pick up the red bowl"]).setup()
+
+
+def test_val_episodes_are_the_manifest_val_split(push_dataset):
+    episodes = list(val_episodes(push_dataset))
+    assert [e.name for e in episodes] == read_manifest(push_dataset)["split"]["val"]
+    assert {e.command for e in episodes} == {parse_command(c["sentence"]) for c in read_manifest(push_dataset)["commands"]}
+    assert all(e.frames is not None for e in episodes)

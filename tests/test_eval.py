@@ -1,0 +1,118 @@
+"""eval.py as a real subprocess on a tiny trained checkpoint: same seeds, same results; clear errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import lightning.pytorch as pl
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+from torch.utils.data import DataLoader
+
+from tfa_lightning.lit.policy import LitPolicy
+from tfa_lightning.lit.teacher import LitTeacher
+from tfa_lightning.rollout.policies import read_policy_checkpoint
+from tfa_lightning.sim.commands import COLOUR_CLASSES, COMMANDS, OBJECT_CLASSES, VOCAB
+
+torch.set_num_threads(1)
+REPO = Path(__file__).resolve().parents[1]
+SIZE, T = 32, 4
+DATA_INFO = {
+    "vocab_size": len(VOCAB), "n_objects": len(OBJECT_CLASSES), "n_colours": len(COLOUR_CLASSES),
+    "image_size": SIZE, "joint_stats": {"mean": [0.0] * 7 + [0.5], "std": [0.5] * 7 + [0.3]},
+}  # fmt: skip
+
+
+def _model(name: str) -> dict:
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        cfg = compose("train", overrides=[f"model={name}", "scale=tiny"])
+    return OmegaConf.to_container(cfg.model, resolve=True)
+
+
+def _windows(n: int) -> list[dict[str, torch.Tensor]]:
+    g = torch.Generator().manual_seed(0)
+    out = []
+    for i in range(n):
+        c = COMMANDS[6 + i % 4]
+        frames = torch.rand(T, 3, SIZE, SIZE, generator=g) * 2 - 1
+        out.append({
+            "frames": frames, "masks": frames * (frames > 0.5), "bow": torch.from_numpy(c.bag_of_words()),
+            "tokens": torch.from_numpy(c.tokens()), "object": torch.tensor(c.object_id),
+            "colour": torch.tensor(c.colour_id), "states": torch.zeros(T, 8), "targets": torch.randn(T, 8, generator=g),
+            "first": torch.tensor(True),
+        })  # fmt: skip
+    return out
+
+
+@pytest.fixture(scope="module")
+def policy_ckpt(tmp_path_factory) -> Path:
+    """A tfa LitPolicy at scale=tiny after 2 real training batches, saved by the Trainer."""
+    module = LitPolicy(_model("tfa"), DATA_INFO)
+    trainer = pl.Trainer(accelerator="cpu", max_epochs=1, limit_train_batches=2, logger=False,
+                         enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False)
+    trainer.fit(module, DataLoader(_windows(4), batch_size=2))
+    path = tmp_path_factory.mktemp("ckpt") / "policy.ckpt"
+    trainer.save_checkpoint(path)
+    return path
+
+
+def _eval(tmp: Path, *overrides: str) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, str(REPO / "eval.py"), "scale=tiny", "task=push", "episodes=1", "sim.max_steps=12",
+           f"hydra.run.dir={tmp / 'hydra'}", *overrides]
+    return subprocess.run(cmd, cwd=tmp, capture_output=True, text=True, timeout=240)
+
+
+def test_same_seeds_same_results_with_one_or_two_workers(policy_ckpt, tmp_path):
+    runs = []
+    for workers in (1, 2):
+        out = tmp_path / f"w{workers}"
+        proc = _eval(tmp_path, f"ckpt={policy_ckpt}", "disturbance=visual", f"workers={workers}", "n_videos=1",
+                     f"out={out}")
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        assert "| benign | tfa |" in proc.stdout
+        runs.append(json.loads((out / "results.json").read_text()))
+        assert (out / "results.md").exists() and (out / "results.csv").exists()
+        assert len(list((out / "videos").glob("*.mp4"))) == 2  # one per protocol
+        assert len(list(out.glob("gorilla_visual_*.png"))) == 1
+    a, b = runs
+    assert list(a["protocols"]) == ["benign", "visual"]
+    assert a["protocols"] == b["protocols"]
+    episodes = a["protocols"]["benign"]["episodes"]
+    assert len(episodes) == 4 and all(e["steps"] <= 12 for e in episodes)
+    assert a["meta"]["method"] == "tfa" and a["meta"]["start_seed"] == 0
+    # The same folder again: refused before any work, nothing overwritten.
+    before = (tmp_path / "w1" / "results.json").read_text()
+    again = _eval(tmp_path, f"ckpt={policy_ckpt}", f"out={tmp_path / 'w1'}")
+    assert again.returncode != 0 and "results already exist" in again.stderr
+    assert (tmp_path / "w1" / "results.json").read_text() == before
+
+
+def test_teacher_checkpoint_and_missing_file_are_clear_errors(tmp_path):
+    teacher = LitTeacher(_model("teacher"), DATA_INFO, pretrained=False)
+    path = tmp_path / "teacher.ckpt"
+    torch.save({"state_dict": teacher.state_dict(), "hyper_parameters": dict(teacher.hparams)}, path)
+    with pytest.raises(ValueError, match="not a policy checkpoint.*'teacher'"):
+        read_policy_checkpoint(path)
+    proc = _eval(tmp_path, f"ckpt={path}", f"out={tmp_path / 'out'}")
+    assert proc.returncode != 0 and "not a policy checkpoint" in proc.stderr
+    assert not (tmp_path / "out").exists()  # the error came before any work
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        read_policy_checkpoint(tmp_path / "missing.ckpt")
+    path.write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="cannot load checkpoint"):
+        read_policy_checkpoint(path)
+
+
+def test_expert_and_random_floor_through_eval(tmp_path):
+    proc = _eval(tmp_path, "policy=random", "sim.max_steps=8", f"out={tmp_path / 'r'}", "n_videos=0", "workers=1")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    res = json.loads((tmp_path / "r" / "results.json").read_text())
+    agg = res["protocols"]["benign"]["aggregate"]
+    assert agg["overall"]["k"] == 0 and agg["overall"]["n"] == 4 and sum(agg["failures"].values()) == 4
+    bad = _eval(tmp_path, "policy=oracle", f"out={tmp_path / 'o'}")
+    assert bad.returncode != 0 and "policy='oracle'" in bad.stderr

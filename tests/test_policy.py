@@ -1,0 +1,243 @@
+"""LitPolicy and its four configs under a real lightning.Trainer on tiny synthetic windows (32 x 32).
+
+The windows follow the "Batches" contract (docs/ARCHITECTURE.md): a coloured
+square moves across the frame and the joint targets are a function of its
+position, so the motor NLL and the reconstruction can fall within a few steps.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import lightning.pytorch as pl
+import numpy as np
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from hydra.errors import MissingConfigException
+from omegaconf import OmegaConf
+from torch.utils.data import DataLoader
+
+from tfa_lightning.lit.policy import LitPolicy, PolicyAgent, agent_from_spec, agent_spec
+from tfa_lightning.sim.commands import COLOUR_CLASSES, COMMANDS, MAX_TOKENS, OBJECT_CLASSES, VOCAB
+
+torch.set_num_threads(1)
+CONF = Path(__file__).resolve().parents[1] / "conf"
+MODELS = ("tfa", "vae", "wo_tfa", "just_encoder")
+SIZE, T = 32, 4
+JOINT_STATS = {"mean": [0.1 * i for i in range(7)] + [0.5], "std": [0.3] * 7 + [0.4]}
+DATA_INFO = {
+    "vocab_size": len(VOCAB), "n_objects": len(OBJECT_CLASSES), "n_colours": len(COLOUR_CLASSES),
+    "image_size": SIZE, "joint_stats": JOINT_STATS,
+}  # fmt: skip
+
+
+def model_config(name: str, **overrides) -> dict:
+    """conf/model/<name>.yaml composed by Hydra at scale=tiny (through train.yaml when all its groups exist)."""
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        try:
+            cfg = compose("train", overrides=[f"model={name}", "scale=tiny"])
+        except MissingConfigException:  # other groups of train.yaml not written yet: model + scale only
+            cfg = OmegaConf.merge({"scale": OmegaConf.load(CONF / "scale" / "tiny.yaml")}, compose(f"model/{name}"))
+    model = OmegaConf.to_container(cfg.model, resolve=True)
+    model["optim"]["lr"] = 1e-3  # a few steps must show the losses falling
+    for key, value in overrides.items():
+        model[key] = value
+    return model
+
+
+def windows(n: int, seed: int = 0) -> list[dict[str, torch.Tensor]]:
+    """n window samples per the contract; the masked frame keeps only the square (the 'target')."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(n):
+        command = COMMANDS[6 + i % 4]  # the push commands
+        frames = np.full((T, 3, SIZE, SIZE), -0.6, np.float32)
+        masks = np.full((T, 3, SIZE, SIZE), -1.0, np.float32)
+        y0, x0 = rng.integers(2, SIZE - 12, size=2)
+        targets = np.zeros((T, 8), np.float32)
+        for t in range(T):
+            x = x0 + 2 * t
+            colour = np.array([0.9, -0.5, 0.2 * (i % 4)], np.float32)[:, None, None]
+            frames[t, :, y0 : y0 + 8, x : x + 8] = colour
+            masks[t, :, y0 : y0 + 8, x : x + 8] = colour
+            targets[t] = np.tanh(np.array([x, y0, x - y0, 1, -1, x / 2, y0 / 2, t]) / 10.0) * 2
+        states = np.roll(targets, 1, axis=0)
+        out.append({
+            "frames": torch.from_numpy(frames), "masks": torch.from_numpy(masks),
+            "bow": torch.from_numpy(command.bag_of_words()), "tokens": torch.from_numpy(command.tokens()),
+            "object": torch.tensor(command.object_id), "colour": torch.tensor(command.colour_id),
+            "states": torch.from_numpy(states), "targets": torch.from_numpy(targets),
+            "first": torch.tensor(True),
+        })  # fmt: skip
+    assert out[0]["tokens"].shape == (MAX_TOKENS,)
+    return out
+
+
+def trainer(**kw) -> pl.Trainer:
+    args = dict(
+        accelerator="cpu", devices=1, logger=False, enable_checkpointing=False, enable_progress_bar=False,
+        enable_model_summary=False, num_sanity_val_steps=0,
+    )  # fmt: skip
+    args.update(kw)
+    return pl.Trainer(**args)
+
+
+class Losses(pl.Callback):
+    def __init__(self) -> None:
+        self.history: list[dict[str, float]] = []
+
+    def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx) -> None:
+        m = trainer.callback_metrics
+        self.history.append({k[len("train/loss_") :]: float(v) for k, v in m.items() if k.startswith("train/loss_")})
+
+
+EXPECTED_TERMS = {
+    "tfa": {"real", "fake", "noise", "d", "gd", "rec", "prior", "motor", "g"},
+    "vae": {"rec", "prior", "motor", "g"},
+    "wo_tfa": {"real", "fake", "noise", "d", "gd", "rec", "prior", "motor", "g"},
+    "just_encoder": {"motor", "g"},
+}
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_each_model_trains_and_its_losses_fall(name):
+    torch.manual_seed(0)
+    cfg = model_config(name)
+    assert cfg["name"] == name and cfg["image_size"] == SIZE and cfg["width"] == 8
+    assert cfg["needs_teacher"] is (name in ("tfa", "vae")) and ("teacher" in cfg) is cfg["needs_teacher"]
+    data = windows(8)
+    if not cfg["use_masks"]:
+        for w in data:
+            del w["masks"]  # no teacher for this model: the DataModule gives no masks
+    module = LitPolicy(cfg, DATA_INFO)
+    losses = Losses()
+    loader = DataLoader(data, batch_size=4, shuffle=True, generator=torch.Generator().manual_seed(0))
+    trainer(max_epochs=12, callbacks=[losses]).fit(module, loader, DataLoader(data[:4], batch_size=4))
+    hist = losses.history
+    assert set(hist[0]) == EXPECTED_TERMS[name]
+    assert all(np.isfinite(v) for h in hist for v in h.values())
+    for term in ("motor", "rec") if cfg["use_generator"] else ("motor",):
+        start, end = np.mean([h[term] for h in hist[:3]]), np.mean([h[term] for h in hist[-3:]])
+        assert end < start, f"{name}: loss_{term} did not fall ({start:.3f} -> {end:.3f})"
+    assert int(module.batches_seen) == len(hist) == 24
+    assert module.trainer.global_step == 24 * (2 if cfg["use_discriminator"] else 1)  # why we count ourselves
+    assert np.isfinite(float(module.trainer.callback_metrics["val/action_mse"]))
+
+
+class StepSpy(pl.Callback):
+    """Snapshots parameters before each optimizer step and after the batch: who moved in which step."""
+
+    def __init__(self) -> None:
+        self.snapshots: list[dict[str, torch.Tensor]] = []
+        self.grads_at_d_step: dict[str, bool] = {}
+        self.d_grads: list[dict[str, torch.Tensor]] = []
+
+    def _snap(self, module) -> dict[str, torch.Tensor]:
+        return {n: p.detach().clone() for n, p in module.named_parameters()}
+
+    def on_before_optimizer_step(self, trainer, pl_module, optimizer) -> None:
+        if not self.snapshots:
+            self.grads_at_d_step = {
+                n: p.grad is not None and bool(p.grad.abs().sum() > 0) for n, p in pl_module.named_parameters()
+            }
+        self.snapshots.append(self._snap(pl_module))
+        self.d_grads.append({n: p.grad.clone() for n, p in pl_module.discriminator.named_parameters()})
+
+    def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx) -> None:
+        self.snapshots.append(self._snap(pl_module))
+
+
+def test_d_step_updates_only_d_and_g_step_only_e_g_motor():
+    torch.manual_seed(0)
+    module = LitPolicy(model_config("tfa", loss_weights={**model_config("tfa")["loss_weights"], "fea": 1.0}), DATA_INFO)
+    spy = StepSpy()
+    trainer(max_epochs=1, limit_train_batches=1, callbacks=[spy]).fit(module, DataLoader(windows(4), batch_size=4))
+    before_d, before_g, after = spy.snapshots
+    is_d = {n: n.startswith("discriminator.") for n in before_d}
+    moved_d = {n for n in before_d if not torch.equal(before_d[n], before_g[n])}
+    moved_g = {n for n in before_d if not torch.equal(before_g[n], after[n])}
+    assert moved_d and all(is_d[n] for n in moved_d)
+    assert moved_g and not any(is_d[n] for n in moved_g)
+    assert {n.split(".")[0] for n in moved_g} == {"encoder", "generator", "motor"}
+    # the D step's backward reached D only (fakes detached)
+    assert not any(g for n, g in spy.grads_at_d_step.items() if not is_d[n])
+    # the G step's backward went through a frozen D: D's gradients are still the D step's
+    assert all(torch.equal(spy.d_grads[0][n], spy.d_grads[1][n]) for n in spy.d_grads[0])
+
+
+def _eval_outputs(module: LitPolicy, frames: np.ndarray) -> np.ndarray:
+    agent = PolicyAgent(module, keep_reconstructions=module.generator is not None)
+    agent.reset(COMMANDS[8])
+    return np.stack([agent.act(f) for f in frames])
+
+
+def _frames(n: int, size: int = SIZE) -> np.ndarray:
+    w = windows(1, seed=3)[0]["frames"][:n]
+    x = ((w.permute(0, 2, 3, 1).numpy() + 1) * 127.5).astype(np.uint8)
+    return np.stack([np.array(torch.nn.functional.interpolate(torch.from_numpy(f).permute(2, 0, 1)[None].float(),
+                                                              size=size).round().byte()[0].permute(1, 2, 0))
+                     for f in x])
+
+
+def test_policy_agent_actions_scale_state_and_reconstructions():
+    torch.manual_seed(0)
+    module = LitPolicy(model_config("tfa"), DATA_INFO)
+    trainer(max_epochs=1, limit_train_batches=2).fit(module, DataLoader(windows(8), batch_size=4))
+    agent = PolicyAgent(module, keep_reconstructions=True)
+    with pytest.raises(RuntimeError, match="reset"):
+        agent.act(_frames(1)[0])
+    frames = _frames(4)
+    agent.reset(COMMANDS[8])
+    first = np.stack([agent.act(f) for f in frames])
+    assert first.shape == (4, 8) and first.dtype == np.float32 and np.isfinite(first).all()
+    mean, std = np.array(JOINT_STATS["mean"]), np.array(JOINT_STATS["std"])
+    assert (np.abs(first - mean) < 10 * std).all()  # denormalised: joint units, not normalised ones
+    x_rec, m_rec = agent.last_reconstruction
+    assert x_rec.shape == m_rec.shape == (SIZE, SIZE, 3) and x_rec.dtype == np.uint8
+    assert not np.allclose(first[0], first[1:])  # the LSTM state moves on
+    agent.reset(COMMANDS[8])
+    again = np.stack([agent.act(f) for f in frames])
+    np.testing.assert_array_equal(first, again)  # reset clears the state
+    agent.reset(COMMANDS[8])
+    big = np.stack([agent.act(f) for f in _frames(4, size=48)])  # other frame sizes are resized
+    assert big.shape == (4, 8) and np.isfinite(big).all()
+    sampler = PolicyAgent(module, sample=True)
+    sampler.reset(COMMANDS[8])
+    draws = np.stack([sampler.act(frames[0]) for _ in range(2)])
+    assert np.isfinite(draws).all() and not np.allclose(draws[0], draws[1])
+
+
+def test_checkpoint_round_trip_and_agent_spec(tmp_path):
+    torch.manual_seed(0)
+    module = LitPolicy(model_config("wo_tfa"), DATA_INFO)
+    data = [{k: v for k, v in w.items() if k != "masks"} for w in windows(8)]
+    tr = trainer(max_epochs=1, limit_train_batches=2, default_root_dir=tmp_path)
+    tr.fit(module, DataLoader(data, batch_size=4))
+    path = tmp_path / "policy.ckpt"
+    tr.save_checkpoint(path)
+    loaded = LitPolicy.load_from_checkpoint(path, weights_only=True)
+    assert loaded.hparams["data_info"]["joint_stats"] == JOINT_STATS and int(loaded.batches_seen) == 2
+    frames = _frames(3)
+    expected = _eval_outputs(module, frames)
+    np.testing.assert_array_equal(_eval_outputs(loaded, frames), expected)
+    rebuilt = agent_from_spec(agent_spec(module))
+    rebuilt.reset(COMMANDS[8])
+    np.testing.assert_array_equal(np.stack([rebuilt.act(f) for f in frames]), expected)
+    x_rec, m_rec = loaded.reconstruct(torch.zeros(2, 3, SIZE, SIZE), torch.zeros(2, len(VOCAB)))
+    assert x_rec.shape == (2, 3, SIZE, SIZE) and m_rec is None  # w/o TFA has no masked branch
+
+
+def test_clear_errors():
+    with pytest.raises(ValueError, match="image_size"):
+        LitPolicy(model_config("tfa"), {**DATA_INFO, "image_size": 64})
+    with pytest.raises(ValueError, match="use_generator"):
+        LitPolicy(model_config("just_encoder", use_discriminator=True), DATA_INFO)
+    with pytest.raises(ValueError, match="needs_teacher"):
+        LitPolicy(model_config("wo_tfa", use_masks=True), DATA_INFO)
+    module = LitPolicy(model_config("tfa"), DATA_INFO)
+    batch = next(iter(DataLoader([{k: v for k, v in w.items() if k != "masks"} for w in windows(2)], batch_size=2)))
+    with pytest.raises(KeyError, match="masks"):
+        module.inputs(batch)
+    with pytest.raises(ValueError, match="no generator"):
+        LitPolicy(model_config("just_encoder"), DATA_INFO).reconstruct(batch["frames"][:, 0], batch["bow"])

@@ -1,0 +1,79 @@
+"""The rollout runner and the parallel evaluation, in the real PyBullet world at 32 x 32."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from tfa_lightning.report.gorilla import gorilla_figure, pick_steps
+from tfa_lightning.rollout.evaluate import evaluate, make_jobs, resolve_commands
+from tfa_lightning.rollout.policies import RandomPolicy, check_spec
+from tfa_lightning.sim.commands import commands_for_task
+from tfa_lightning.sim.seeds import is_eval_seed
+
+torch.set_num_threads(1)
+SIM = {"image_size": 32}
+
+
+def test_expert_succeeds_and_random_policy_does_not():
+    expert = evaluate({"kind": "expert"}, "push", 1, sim=SIM)
+    assert len(expert) == 4 and all(is_eval_seed(r.seed) for r in expert)
+    assert sum(r.success for r in expert) >= 3, [r.record() for r in expert]
+    assert all(r.failure is None for r in expert if r.success)
+
+    push = commands_for_task("push")[:2]
+    for mode in ("uniform", "walk"):
+        rand = evaluate({"kind": "random", "mode": mode}, push, 1, sim=SIM, max_steps=40)
+        assert not any(r.success for r in rand)
+        assert all(r.failure in ("never_reached", "not_done", "not_home", "wrong_object") for r in rand)
+
+
+def test_two_workers_give_the_same_episodes_in_the_same_order():
+    # The random walk is reseeded per episode: its actions must not depend on which worker ran it.
+    args = dict(commands=commands_for_task("push")[:2], episodes_per_command=2, sim=SIM, max_steps=12, keep_frames=4)
+    one = evaluate({"kind": "random", "mode": "walk"}, workers=1, **args)
+    two = evaluate({"kind": "random", "mode": "walk"}, workers=2, **args)
+    assert [r.record() for r in one] == [r.record() for r in two]
+    assert len({r.seed for r in one}) == 4
+    for a, b in zip(one, two):
+        np.testing.assert_array_equal(a.actions, b.actions)
+        np.testing.assert_array_equal(a.frames, b.frames)
+    assert not np.array_equal(one[0].actions, one[1].actions)  # different episodes, different draws
+
+
+def test_jobs_and_specs():
+    jobs = make_jobs(resolve_commands("push"), 3, start_seed=2, keep_frames=2, keep_reconstructions=1)
+    assert len(jobs) == 12 and len({j.seed for j in jobs}) == 12 and all(is_eval_seed(j.seed) for j in jobs)
+    assert [j.record for j in jobs[:3]] == [True, True, False] and [j.reconstructions for j in jobs[:2]] == [True, False]
+    assert jobs != make_jobs(resolve_commands("push"), 3, start_seed=3, keep_frames=2, keep_reconstructions=1)
+    with pytest.raises(ValueError, match="kind"):
+        check_spec({"kind": "oracle"})
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        check_spec({"kind": "checkpoint", "path": "/nonexistent/policy.ckpt"})
+    with pytest.raises(ValueError, match="outside the vocabulary"):
+        resolve_commands(["push the green box from left to right"])
+
+
+def test_random_policy_stays_in_bounds_and_reseeds():
+    low, high = -np.ones(8, np.float32), np.ones(8, np.float32)
+    policy = RandomPolicy(low, high, lambda: np.zeros(8, np.float32), mode="walk", step=0.5)
+    runs = []
+    for _ in range(2):
+        policy.reseed(7)
+        policy.reset(commands_for_task("push")[0])
+        runs.append(np.stack([policy.act(np.zeros((4, 4, 3), np.uint8)) for _ in range(50)]))
+    np.testing.assert_array_equal(runs[0], runs[1])
+    assert runs[0].min() >= -1 and runs[0].max() <= 1 and runs[0].std() > 0.1
+
+
+def test_gorilla_figure_needs_reconstructions(tmp_path):
+    (episode,) = evaluate({"kind": "random"}, commands_for_task("push")[:1], 1, sim=SIM, max_steps=10, keep_frames=1)
+    with pytest.raises(ValueError, match="keep_reconstructions"):
+        gorilla_figure(episode, tmp_path / "g.png")
+    # The figure itself, from the episode's frames standing in for x' and m'.
+    episode.reconstructions = (255 - episode.frames, episode.frames // 2)
+    episode.disturbances = [{"kind": "gorilla", "step": 4}]
+    path = gorilla_figure(episode, tmp_path / "g.png", n_columns=4)
+    assert path.stat().st_size > 1000
+    assert list(pick_steps(10, 4, 4)) == [2, 4, 7, 9] and list(pick_steps(10, 4, None)) == [0, 3, 6, 9]
