@@ -148,7 +148,6 @@ def test_in_memory_workers_and_command_filter_give_the_same_samples(push_dataset
     lazy.setup()
     loaded.setup()
     assert {c.sentence for c in lazy.train_set.store.commands} == {box}
-    assert lazy.data_info != EpisodeDataModule(push_dataset, mode="windows", window=4).data_info or True
     a, b = next(iter(lazy.val_dataloader())), next(iter(loaded.val_dataloader()))
     assert loaded.val_dataloader().persistent_workers
     for key in a:

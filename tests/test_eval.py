@@ -17,11 +17,15 @@ from torch.utils.data import DataLoader
 from tfa_lightning.lit.policy import LitPolicy
 from tfa_lightning.lit.teacher import LitTeacher
 from tfa_lightning.rollout.policies import read_policy_checkpoint
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from eval import policy_under_test  # noqa: E402
 from tfa_lightning.sim.commands import COLOUR_CLASSES, COMMANDS, OBJECT_CLASSES, VOCAB
 
 torch.set_num_threads(1)
 REPO = Path(__file__).resolve().parents[1]
 SIZE, T = 32, 4
+ONE = COMMANDS[8].sentence  # push the blue box: keeps each eval.py run to a few episodes
 DATA_INFO = {
     "vocab_size": len(VOCAB), "n_objects": len(OBJECT_CLASSES), "n_colours": len(COLOUR_CLASSES),
     "image_size": SIZE, "joint_stats": {"mean": [0.0] * 7 + [0.5], "std": [0.5] * 7 + [0.3]},
@@ -62,7 +66,8 @@ def policy_ckpt(tmp_path_factory) -> Path:
 
 
 def _eval(tmp: Path, *overrides: str) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, str(REPO / "eval.py"), "scale=tiny", "task=push", "episodes=1", "sim.max_steps=12",
+    cmd = [sys.executable, str(REPO / "eval.py"), "scale=tiny", "task=push", f"task.commands=[{ONE}]", "episodes=2",
+           "sim.max_steps=12",
            f"hydra.run.dir={tmp / 'hydra'}", *overrides]
     return subprocess.run(cmd, cwd=tmp, capture_output=True, text=True, timeout=240)
 
@@ -77,13 +82,14 @@ def test_same_seeds_same_results_with_one_or_two_workers(policy_ckpt, tmp_path):
         assert "| benign | tfa |" in proc.stdout
         runs.append(json.loads((out / "results.json").read_text()))
         assert (out / "results.md").exists() and (out / "results.csv").exists()
-        assert len(list((out / "videos").glob("*.mp4"))) == 2  # one per protocol
+        assert len(list((out / "videos").glob("*.mp4"))) == 2  # n_videos=1 per protocol
         assert len(list(out.glob("gorilla_visual_*.png"))) == 1
     a, b = runs
     assert list(a["protocols"]) == ["benign", "visual"]
     assert a["protocols"] == b["protocols"]
     episodes = a["protocols"]["benign"]["episodes"]
-    assert len(episodes) == 4 and all(e["steps"] <= 12 for e in episodes)
+    assert [e["command"] for e in episodes] == [ONE, ONE] and all(e["steps"] <= 12 for e in episodes)
+    assert episodes[0]["seed"] != episodes[1]["seed"]
     assert a["meta"]["method"] == "tfa" and a["meta"]["start_seed"] == 0
     # The same folder again: refused before any work, nothing overwritten.
     before = (tmp_path / "w1" / "results.json").read_text()
@@ -113,6 +119,6 @@ def test_expert_and_random_floor_through_eval(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     res = json.loads((tmp_path / "r" / "results.json").read_text())
     agg = res["protocols"]["benign"]["aggregate"]
-    assert agg["overall"]["k"] == 0 and agg["overall"]["n"] == 4 and sum(agg["failures"].values()) == 4
-    bad = _eval(tmp_path, "policy=oracle", f"out={tmp_path / 'o'}")
-    assert bad.returncode != 0 and "policy='oracle'" in bad.stderr
+    assert agg["overall"]["k"] == 0 and agg["overall"]["n"] == 2 and sum(agg["failures"].values()) == 2
+    with pytest.raises(ValueError, match="policy='oracle'"):
+        policy_under_test(OmegaConf.create({"ckpt": None, "policy": "oracle", "random_mode": "uniform"}))

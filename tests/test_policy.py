@@ -166,6 +166,30 @@ def test_d_step_updates_only_d_and_g_step_only_e_g_motor():
     assert all(torch.equal(spy.d_grads[0][n], spy.d_grads[1][n]) for n in spy.d_grads[0])
 
 
+def test_visual_frames_and_res_blocks_make_a_cheaper_model_that_trains():
+    torch.manual_seed(0)
+    cfg = model_config("tfa", visual_frames=2, res_blocks=0, epochs=4)
+    cfg["optim"]["scheduler"] = "cosine"
+    module = LitPolicy(cfg, DATA_INFO)
+    full = LitPolicy(model_config("tfa"), DATA_INFO)
+    assert sum(p.numel() for p in module.parameters()) < sum(p.numel() for p in full.parameters())
+    batch = next(iter(DataLoader(windows(3), batch_size=3)))
+    inp = module.inputs(batch)
+    vis = inp["vis"]
+    assert inp["x"].shape[0] == 3 * T and vis["x"].shape[0] == vis["m"].shape[0] == 3 * 2
+    window, step = vis["index"] // T, vis["index"] % T
+    assert torch.equal(window, torch.tensor([0, 0, 1, 1, 2, 2]))  # two distinct frames of every window
+    assert (step.view(3, 2)[:, 0] != step.view(3, 2)[:, 1]).all()
+    torch.testing.assert_close(vis["x"], batch["frames"][window, step])
+    torch.testing.assert_close(vis["m"], batch["masks"][window, step])
+    assert torch.equal(vis["object"], batch["object"][window])
+    losses = Losses()
+    trainer(max_epochs=2, callbacks=[losses]).fit(module, DataLoader(windows(8), batch_size=4))
+    assert len(losses.history) == 4 and all(np.isfinite(v) for h in losses.history for v in h.values())
+    for opt in module.optimizers():  # the cosine schedule, stepped per epoch by hand: half-way after 2 of 4
+        assert opt.param_groups[0]["lr"] == pytest.approx(0.5 * cfg["optim"]["lr"])
+
+
 def _eval_outputs(module: LitPolicy, frames: np.ndarray) -> np.ndarray:
     agent = PolicyAgent(module, keep_reconstructions=module.generator is not None)
     agent.reset(COMMANDS[8])

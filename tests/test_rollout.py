@@ -77,3 +77,36 @@ def test_gorilla_figure_needs_reconstructions(tmp_path):
     path = gorilla_figure(episode, tmp_path / "g.png", n_columns=4)
     assert path.stat().st_size > 1000
     assert list(pick_steps(10, 4, 4)) == [2, 4, 7, 9] and list(pick_steps(10, 4, None)) == [0, 3, 6, 9]
+
+
+def test_callback_logs_success_writes_media_and_checkpoint_keeps_best(tmp_path):
+    import lightning.pytorch as pl
+    from lightning.pytorch.callbacks import ModelCheckpoint
+    from torch.utils.data import DataLoader
+    from test_eval import DATA_INFO, _model, _windows
+
+    from tfa_lightning.lit.policy import LitPolicy
+    from tfa_lightning.rollout.callback import RolloutCallback
+
+    one = [commands_for_task("push")[2].sentence]
+    rollout = RolloutCallback(every_n_epochs=1, episodes_per_command=1, commands=one, sim={**SIM, "max_steps": 8},
+                              workers=1, n_videos=1, out_dir=str(tmp_path / "rollouts"))
+    best = ModelCheckpoint(dirpath=tmp_path / "ckpt", monitor="rollout/success", mode="max", save_top_k=1,
+                           every_n_epochs=1, save_on_train_epoch_end=True)
+    class Windows(pl.LightningDataModule):  # the callback draws x, x', m, m' from the val loader
+        def train_dataloader(self):
+            return DataLoader(_windows(2), batch_size=2)
+
+        def val_dataloader(self):
+            return DataLoader(_windows(1), batch_size=1)
+
+    data = Windows()
+    trainer = pl.Trainer(accelerator="cpu", max_epochs=1, limit_train_batches=1, logger=False,
+                         callbacks=[rollout, best], enable_progress_bar=False, enable_model_summary=False)
+    trainer.fit(LitPolicy(_model("tfa"), DATA_INFO), datamodule=data)
+    assert trainer.callback_metrics["rollout/success"].item() == 0.0
+    assert rollout.last == {"rollout/success": 0.0, "rollout/success_push": 0.0, "rollout/push_blue_box": 0.0}
+    assert best.best_model_path and best.best_model_score is not None
+    folder = tmp_path / "rollouts" / "epoch_000"
+    assert (folder / "results.json").exists() and len(list(folder.glob("video_*.mp4"))) == 1
+    assert (folder / "reconstructions.png").stat().st_size > 1000

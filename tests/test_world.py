@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -81,11 +83,13 @@ def test_home_state_and_evaluate_at_start(world):
 
 
 def test_egl_request_runs_and_records_the_backend():
-    with pytest.warns(UserWarning) if not _egl_available() else _nullcontext():
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         w = TabletopWorld(image_size=16, renderer="egl")
-    assert w.renderer in ("egl", "tiny")
+    assert w.renderer == "egl" or any("falling back to TinyRenderer" in str(c.message) for c in caught)
     w.reset(COMMANDS[0], 0)
-    assert w.render()[0].shape == (16, 16, 3)
+    rgb, seg = w.render()
+    assert rgb.shape == (16, 16, 3) and (seg == 1).any()
     w.close()
 
 
@@ -109,26 +113,15 @@ def test_bad_action_is_rejected(world):
         world.apply_action(np.zeros(7))
 
 
-def _egl_available() -> bool:
-    import pkgutil
-
-    return pkgutil.get_loader("eglRenderer") is not None and _egl_loads()
-
-
-def _egl_loads() -> bool:
-    import pybullet as p
-    from pybullet_utils.bullet_client import BulletClient
-    import pkgutil
-
-    bc = BulletClient(p.DIRECT)
-    ok = bc.loadPlugin(pkgutil.get_loader("eglRenderer").get_filename(), "_eglRendererPlugin") >= 0
-    bc.disconnect()
-    return ok
-
-
-class _nullcontext:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *a):
-        return False
+def test_moving_a_distractor_counts_as_wrong_object(world):
+    world.reset(COMMANDS[0], seed=4)
+    d = world.distractors[0]
+    world.apply_action(world.home_state)
+    assert not world.evaluate()["wrong_object"]
+    pos = world.position(d.uid)
+    world.bc.resetBasePositionAndOrientation(d.uid, [pos[0], pos[1] + 0.08, pos[2]], [0, 0, 0, 1])
+    world.apply_action(world.home_state)
+    assert world.evaluate()["wrong_object"]
+    world.bc.resetBasePositionAndOrientation(d.uid, pos.tolist(), [0, 0, 0, 1])
+    world.apply_action(world.home_state)
+    assert world.evaluate()["wrong_object"], "wrong_object is latched for the episode"

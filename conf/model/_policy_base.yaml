@@ -15,6 +15,10 @@ z_dim: ${scale.z_dim}
 lstm_hidden: ${scale.lstm_hidden}
 mdn_components: ${scale.mdn_components}
 norm: batch                 # batch (paper) | group (for tiny batches)
+res_blocks: ${oc.select:scale.res_blocks,1}        # residual blocks after each deep stage of E and D
+# Frames per window that G and D see (L_rec, L_D, L_GD, L_fea); E and the motor see all.
+# null = all (the paper); a few cut G/D cost by T/visual_frames (an unbiased estimate of the same losses).
+visual_frames: ${oc.select:scale.visual_frames,null}
 generator_command: true     # I_c concatenated midway in G, as the authors' code
 z_dropout: 0.5
 mdn_sigma_min: 1.0e-3       # floor on MDN sigma (normalised joint units)

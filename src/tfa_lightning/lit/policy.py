@@ -43,7 +43,7 @@ from tfa_lightning.sim.commands import Command
 MODEL_KEYS = (
     "name", "use_generator", "use_discriminator", "use_masks", "use_prior", "use_state", "image_size", "width",
     "z_dim", "lstm_hidden", "mdn_components", "norm", "generator_command", "z_dropout", "mdn_sigma_min",
-    "loss_weights", "kl_per_pixel", "optim", "epochs", "sample_actions",
+    "loss_weights", "kl_per_pixel", "optim", "epochs", "sample_actions", "res_blocks", "visual_frames",
 )  # fmt: skip
 LOSS_WEIGHTS = ("real", "fake", "noise", "gd", "rec", "prior", "motor", "fea")
 DATA_INFO_KEYS = ("vocab_size", "n_objects", "n_colours", "image_size", "joint_stats")
@@ -78,6 +78,8 @@ def _check(model: dict[str, Any], data_info: dict[str, Any]) -> None:
             f"model.image_size={model['image_size']} but the dataset's frames are {data_info['image_size']}: "
             "use the same scale for data and model (scale.image_size)"
         )
+    if model["visual_frames"] is not None and int(model["visual_frames"]) < 1:
+        raise ValueError(f"model.visual_frames={model['visual_frames']}: use null (all frames) or >= 1")
     if model["optim"]["scheduler"] not in ("none", "cosine"):
         raise ValueError(f"model.optim.scheduler={model['optim']['scheduler']!r}: use none or cosine")
 
@@ -99,14 +101,15 @@ class LitPolicy(pl.LightningModule):
         self.n_objects, self.n_colours = int(data_info["n_objects"]), int(data_info["n_colours"])
         self.image_size = int(model["image_size"])
         size, width, vocab, norm = self.image_size, model["width"], int(data_info["vocab_size"]), model["norm"]
-        self.encoder = Encoder(size, width, model["z_dim"], vocab, norm, stochastic=model["use_prior"])
+        res = int(model["res_blocks"])
+        self.encoder = Encoder(size, width, model["z_dim"], vocab, norm, stochastic=model["use_prior"], res_blocks=res)
         self.generator = (
             Generator(size, width, model["z_dim"], vocab if model["generator_command"] else 0, model["use_masks"], norm)
             if model["use_generator"]
             else None
         )
         self.discriminator = (
-            Discriminator(size, width, self.n_objects, self.n_colours, model["use_masks"], norm)
+            Discriminator(size, width, self.n_objects, self.n_colours, model["use_masks"], norm, res_blocks=res)
             if model["use_discriminator"]
             else None
         )
@@ -122,13 +125,18 @@ class LitPolicy(pl.LightningModule):
     # ---- pieces shared by training_step and the plain-PyTorch benchmark loop ----
 
     def inputs(self, batch: Mapping[str, torch.Tensor]) -> dict[str, Any]:
-        """Flatten a batch of windows [B, T, ...] into frames [B*T, ...] with per-frame command tags."""
+        """Flatten a batch of windows [B, T, ...] into frames [B*T, ...] with per-frame command tags.
+
+        E and the motor see every frame; G and D (L_rec, L_D, L_GD, L_fea) see ``vis``: all frames,
+        or ``visual_frames`` random frames per window, an unbiased and much cheaper estimate of
+        those per-frame losses.
+        """
         frames = batch["frames"]
         b, t = frames.shape[:2]
-        out: dict[str, Any] = {
-            "B": b, "T": t, "x": frames.flatten(0, 1), "bow": batch["bow"].repeat_interleave(t, 0),
-            "object": batch["object"].repeat_interleave(t), "colour": batch["colour"].repeat_interleave(t),
-            "targets": batch["targets"], "states": batch["states"] if self.cfg["use_state"] else None,
+        x, bow = frames.flatten(0, 1), batch["bow"].repeat_interleave(t, 0)
+        vis: dict[str, Any] = {
+            "x": x, "bow": bow, "object": batch["object"].repeat_interleave(t),
+            "colour": batch["colour"].repeat_interleave(t), "index": None,
         }  # fmt: skip
         if self.cfg["use_masks"]:
             if "masks" not in batch:
@@ -136,28 +144,40 @@ class LitPolicy(pl.LightningModule):
                     f"model {self.cfg['name']} (use_masks=true) needs batch['masks'], the teacher's masked frames: "
                     "build the DataModule with a mask cache (model.teacher.ckpt or a trained teacher)"
                 )
-            out["m"] = batch["masks"].flatten(0, 1)
-        return out
+            vis["m"] = batch["masks"].flatten(0, 1)
+        k = self.cfg["visual_frames"]
+        if self.generator is not None and k is not None and k < t:
+            picks = torch.rand(b, t, device=x.device).argsort(dim=1)[:, :k]
+            index = (picks + t * torch.arange(b, device=x.device)[:, None]).flatten()
+            vis = {key: v[index] for key, v in vis.items() if key != "index"} | {"index": index}
+        return {
+            "B": b, "T": t, "x": x, "bow": bow, "vis": vis, "targets": batch["targets"],
+            "states": batch["states"] if self.cfg["use_state"] else None,
+        }  # fmt: skip
 
     def visual_forward(self, inp: dict[str, Any]) -> dict[str, torch.Tensor | None]:
-        """E, z, G(z) -> (x', m'); and G(z ~ N(0, I)) for L_noise (no grad) when D is used."""
+        """E(x, I_c) -> z on every frame; G(z) -> (x', m') on the visual frames, and G(z ~ N(0, I))
+        for L_noise (no grad) when D is used."""
         mu, logvar = self.encoder(inp["x"], inp["bow"])
         z = reparameterize(mu, logvar) if logvar is not None and self.training else mu
         fwd: dict[str, torch.Tensor | None] = {"mu": mu, "logvar": logvar, "z": z}
         if self.generator is not None:
-            fwd["x_fake"], fwd["m_fake"] = self.generator(z, inp["bow"])
-        if self.discriminator is not None:
-            with torch.no_grad():
-                fwd["x_noise"], fwd["m_noise"] = self.generator(torch.randn_like(z), inp["bow"])
+            vis = inp["vis"]
+            z_vis = z if vis["index"] is None else z[vis["index"]]
+            fwd["x_fake"], fwd["m_fake"] = self.generator(z_vis, vis["bow"])
+            if self.discriminator is not None:
+                with torch.no_grad():
+                    fwd["x_noise"], fwd["m_noise"] = self.generator(torch.randn_like(z_vis), vis["bow"])
         return fwd
 
     def discriminator_losses(self, inp: dict[str, Any], fwd: dict[str, Any]) -> dict[str, torch.Tensor]:
         """L_real, L_fake, L_noise (paper eqs.) over the full and, with masks, the masked head."""
-        d, obj, col = self.discriminator, inp["object"], inp["colour"]
+        d, vis = self.discriminator, inp["vis"]
+        obj, col = vis["object"], vis["colour"]
         fake_obj, fake_col = torch.full_like(obj, self.n_objects), torch.full_like(col, self.n_colours)
-        pairs = [("full", inp["x"], fwd["x_fake"], fwd["x_noise"])]
+        pairs = [("full", vis["x"], fwd["x_fake"], fwd["x_noise"])]
         if self.cfg["use_masks"]:
-            pairs.append(("masked", inp["m"], fwd["m_fake"], fwd["m_noise"]))
+            pairs.append(("masked", vis["m"], fwd["m_fake"], fwd["m_noise"]))
         losses = {"real": 0.0, "fake": 0.0, "noise": 0.0}
         for kind, real, fake, noise in pairs:
             losses["real"] = losses["real"] + _class_loss(d(real, kind), obj, col)
@@ -176,9 +196,9 @@ class LitPolicy(pl.LightningModule):
             kl = (-0.5 * (1 + logvar - mu.pow(2) - logvar.exp())).sum(-1).mean()
             losses["prior"] = kl / inp["x"][0].numel() if self.cfg["kl_per_pixel"] else kl
         if self.generator is not None:
-            losses["rec"] = F.mse_loss(fwd["x_fake"], inp["x"])
+            losses["rec"] = F.mse_loss(fwd["x_fake"], inp["vis"]["x"])
             if self.cfg["use_masks"]:
-                losses["rec"] = losses["rec"] + F.mse_loss(fwd["m_fake"], inp["m"])
+                losses["rec"] = losses["rec"] + F.mse_loss(fwd["m_fake"], inp["vis"]["m"])
         if self.discriminator is not None:
             losses.update(self._adversarial(inp, fwd))
         losses["g"] = sum(self.weights[k] * v for k, v in losses.items())
@@ -186,16 +206,17 @@ class LitPolicy(pl.LightningModule):
 
     def _adversarial(self, inp: dict[str, Any], fwd: dict[str, Any]) -> dict[str, torch.Tensor]:
         """L_GD (G's fakes classified as the command's object and colour) and L_fea, through a frozen D."""
-        d, pairs = self.discriminator, [("full", inp["x"], fwd["x_fake"])]
+        d, vis = self.discriminator, inp["vis"]
+        pairs = [("full", vis["x"], fwd["x_fake"])]
         if self.cfg["use_masks"]:
-            pairs.append(("masked", inp["m"], fwd["m_fake"]))
+            pairs.append(("masked", vis["m"], fwd["m_fake"]))
         use_fea = self.weights["fea"] > 0
         losses = {"gd": 0.0, **({"fea": 0.0} if use_fea else {})}
         d.requires_grad_(False)  # gradients flow to x', m' but no D weight gradients are computed
         try:
             for kind, real, fake in pairs:
                 out = d(fake, kind)
-                losses["gd"] = losses["gd"] + _class_loss(out, inp["object"], inp["colour"])
+                losses["gd"] = losses["gd"] + _class_loss(out, vis["object"], vis["colour"])
                 if use_fea:
                     with torch.no_grad():
                         target = d(real, kind).features
@@ -266,11 +287,19 @@ class LitPolicy(pl.LightningModule):
 
     @torch.no_grad()
     def reconstruct(self, frames: torch.Tensor, bow: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """(x', m') = G(mu(E(x, I_c))) for frames [N, 3, H, W] in [-1, 1] and bow [N, V] (m' None without masks)."""
+        """(x', m') = G(mu(E(x, I_c))) in eval mode, for frames [N, 3, H, W] in [-1, 1] and bow [N, V].
+
+        m' is None without the masked branch; the module's train/eval mode is restored afterwards.
+        """
         if self.generator is None:
             raise ValueError(f"model {self.cfg['name']} has no generator (use_generator=false): nothing to reconstruct")
-        mu, _ = self.encoder(frames, bow)
-        return self.generator(mu, bow)
+        was_training = self.training
+        self.eval()
+        try:
+            mu, _ = self.encoder(frames, bow)
+            return self.generator(mu, bow)
+        finally:
+            self.train(was_training)
 
 
 def _to_uint8(image: torch.Tensor) -> np.ndarray:
@@ -281,7 +310,7 @@ def _to_uint8(image: torch.Tensor) -> np.ndarray:
 class PolicyAgent:
     """A trained LitPolicy behind the rollout interface: ``reset(command)``, ``act(frame) -> float32[8]``.
 
-    The LSTM state is carried from frame to frame and cleared by ``reset``. The
+    The module is put in eval mode. The LSTM state is carried from frame to frame and cleared by ``reset``. The
     action is the mean of the most probable MDN component, or a draw with
     ``sample=True`` (default: the model's ``sample_actions``), denormalised to
     joint angles (rad) and gripper opening. With ``keep_reconstructions`` the

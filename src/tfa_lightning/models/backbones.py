@@ -110,11 +110,13 @@ class VGG19Backbone(nn.Module):
             )
         state = torch.load(str(path), map_location="cpu", weights_only=True)
         feats = {k[len("features."):]: v for k, v in state.items() if k.startswith("features.")}
-        missing, _ = self.features.load_state_dict(feats, strict=False)
+        missing = [f"features.{k}" for k in self.features.state_dict() if k not in feats]
         if missing:
-            raise ValueError(
-                f"{path} is not a torchvision VGG19 state dict: missing {['features.' + m for m in missing][:4]}..."
-            )
+            raise ValueError(f"{path} is not a torchvision VGG19 state dict: it lacks {missing[:4]}")
+        try:
+            self.features.load_state_dict({k: feats[k] for k in self.features.state_dict()})
+        except RuntimeError as e:  # shape mismatches: another network's weights
+            raise ValueError(f"{path} is not a torchvision VGG19 state dict: {e}") from None
 
     def forward(self, x: Tensor) -> tuple[Tensor, tuple[int, int]]:
         x = F.interpolate(x, size=(16 * self.grid, 16 * self.grid), mode="bilinear", align_corners=False)

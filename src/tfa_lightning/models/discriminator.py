@@ -1,7 +1,7 @@
 """Discriminator D: classifies object and colour of real frames, "fake" for generated ones (Sec. 3.2).
 
-Strided 4x4 convolutions (widths w, 2w, 4w, 8w, with residual blocks on the
-two deep stages) are shared by full and masked inputs; each kind of input has
+Strided 4x4 convolutions (widths w, 2w, 4w, 8w, with ``res_blocks`` residual
+blocks after each of the two deep stages) are shared by full and masked inputs; each kind of input has
 its own final linear head giving object logits (|s| + 1) and colour logits
 (|c| + 1), the last index being the fake class (``tfa_lightning.sim.commands``).
 The last conv features f_D feed the feature-matching loss L_fea. The first
@@ -28,7 +28,14 @@ class DiscriminatorOutput(NamedTuple):
 
 class Discriminator(nn.Module):
     def __init__(
-        self, image_size: int, width: int, n_objects: int, n_colours: int, masked: bool = True, norm: str = "batch"
+        self,
+        image_size: int,
+        width: int,
+        n_objects: int,
+        n_colours: int,
+        masked: bool = True,
+        norm: str = "batch",
+        res_blocks: int = 1,
     ) -> None:
         super().__init__()
         side = feature_size(image_size)
@@ -39,9 +46,9 @@ class Discriminator(nn.Module):
             conv_block(3, w, 4, 2, None, act),
             conv_block(w, 2 * w, 4, 2, norm, act),
             conv_block(2 * w, 4 * w, 4, 2, norm, act),
-            ResidualBlock(4 * w, norm, act),
+            *(ResidualBlock(4 * w, norm, act) for _ in range(res_blocks)),
             conv_block(4 * w, 8 * w, 4, 2, norm, act),
-            ResidualBlock(8 * w, norm, act),
+            *(ResidualBlock(8 * w, norm, act) for _ in range(res_blocks)),
         )
         kinds = KINDS if masked else KINDS[:1]
         self.heads = nn.ModuleDict({k: nn.Linear(8 * w * side * side, n_objects + 1 + n_colours + 1) for k in kinds})

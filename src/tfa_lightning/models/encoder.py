@@ -90,10 +90,18 @@ class Encoder(nn.Module):
     """E(x, I_c): x [N, 3, H, W] in [-1, 1], bow [N, V] -> (mu [N, d_z], logvar [N, d_z] or None).
 
     ``stochastic=False`` (no prior term, e.g. Just Encoder) drops the variance head: z = mu.
+    ``res_blocks`` residual blocks follow each of the two deep stages (0 for cheap CPU runs).
     """
 
     def __init__(
-        self, image_size: int, width: int, z_dim: int, vocab_size: int, norm: str = "batch", stochastic: bool = True
+        self,
+        image_size: int,
+        width: int,
+        z_dim: int,
+        vocab_size: int,
+        norm: str = "batch",
+        stochastic: bool = True,
+        res_blocks: int = 1,
     ) -> None:
         super().__init__()
         side = feature_size(image_size)
@@ -102,9 +110,9 @@ class Encoder(nn.Module):
         self.low = nn.Sequential(conv_block(3, w, 3, 2, norm, act), conv_block(w, 2 * w, 3, 2, norm, act))
         self.high = nn.Sequential(
             conv_block(2 * w + vocab_size, 4 * w, 3, 2, norm, act),
-            ResidualBlock(4 * w, norm, act),
+            *(ResidualBlock(4 * w, norm, act) for _ in range(res_blocks)),
             conv_block(4 * w, 8 * w, 3, 2, norm, act),
-            ResidualBlock(8 * w, norm, act),
+            *(ResidualBlock(8 * w, norm, act) for _ in range(res_blocks)),
             nn.Flatten(),
         )
         self.mu = nn.Linear(8 * w * side * side, z_dim)

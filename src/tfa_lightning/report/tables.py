@@ -109,7 +109,9 @@ def table_rows(results: dict[str, Any]) -> list[dict[str, Any]]:
         cells = {c["name"]: c for c in agg["commands"].values()}
         cells.update({f"{task} mean": cell for task, cell in agg["tasks"].items()})
         cells["mean"] = agg["overall"]
-        rows.append({"method": method, "condition": condition, "cells": cells, "failures": agg["failures"]})
+        not_fired = agg["not_fired"]["episodes"] if agg["disturbed"] else 0
+        rows.append({"method": method, "condition": condition, "cells": cells, "failures": agg["failures"],
+                     "not_fired": not_fired})
     return rows
 
 
@@ -138,13 +140,12 @@ def markdown(rows: Sequence[dict[str, Any]]) -> str:
             + " | ".join(_fmt(row["cells"].get(c)) for c in cols)
             + " |"
         )
-    lines += ["", "| condition | method | " + " | ".join(FAILURE_PHASES) + " |", "|---|---|" + "---|" * len(FAILURE_PHASES)]
+    # Failure phases of the counted episodes; "not fired": disturbed episodes left out (the paper's rule).
+    heads = [*FAILURE_PHASES, "not fired"]
+    lines += ["", "| condition | method | " + " | ".join(heads) + " |", "|---|---|" + "---|" * len(heads)]
     for row in rows:
-        lines.append(
-            f"| {row['condition']} | {row['method']} | "
-            + " | ".join(str(row["failures"][p]) for p in FAILURE_PHASES)
-            + " |"
-        )
+        counts = [row["failures"][p] for p in FAILURE_PHASES] + [row["not_fired"]]
+        lines.append(f"| {row['condition']} | {row['method']} | " + " | ".join(map(str, counts)) + " |")
     return "\n".join(lines) + "\n"
 
 

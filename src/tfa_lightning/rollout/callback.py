@@ -113,7 +113,7 @@ class RolloutCallback(L.Callback):
         return metrics
 
     def _reconstruction_grid(self, trainer: L.Trainer, pl_module: L.LightningModule, path: Path) -> Path | None:
-        """x, x', m, m' for a few frames of the first validation window (None without val data or a generator)."""
+        """x, x', m, m' over the first validation window (None without val data or a generator)."""
         dm = trainer.datamodule
         reconstruct = getattr(pl_module, "reconstruct", None)
         if dm is None or reconstruct is None:
@@ -121,16 +121,20 @@ class RolloutCallback(L.Callback):
         batch = next(iter(dm.val_dataloader()), None)
         if batch is None:
             return None
-        batch = {k: v.to(pl_module.device) if torch.is_tensor(v) else v for k, v in batch.items()}
+        frames = batch["frames"][0].to(pl_module.device)  # the first window, [T, 3, H, W] in [-1, 1]
+        bow = batch["bow"][:1].to(pl_module.device).expand(len(frames), -1)
         was_training = pl_module.training
         pl_module.eval()
-        with torch.no_grad():
-            images = reconstruct(batch)
-        pl_module.train(was_training)
-        if not images:
+        try:
+            x_rec, m_rec = reconstruct(frames, bow)
+        except ValueError:  # a model without a generator (Just Encoder): nothing to draw
             return None
-        rows = {k: _to_uint8(v) for k, v in images.items()}
-        return image_rows(rows, path, column_titles=[f"#{i}" for i in range(len(next(iter(rows.values()))))])
+        finally:
+            pl_module.train(was_training)
+        rows = {"x": _to_uint8(frames), "x'": _to_uint8(x_rec)}
+        if "masks" in batch and m_rec is not None:
+            rows.update({"m": _to_uint8(batch["masks"][0]), "m'": _to_uint8(m_rec)})
+        return image_rows(rows, path, column_titles=[f"t={t}" for t in range(len(frames))])
 
     def _to_wandb(self, trainer: L.Trainer, videos: list[Path], grid: Path | None) -> None:
         for logger in trainer.loggers:
@@ -149,10 +153,8 @@ def rollout_metrics(agg: dict[str, Any]) -> dict[str, float]:
     return metrics
 
 
-def _to_uint8(images: torch.Tensor | np.ndarray) -> np.ndarray:
-    """[N, 3, H, W] in [-1, 1] (tensor) or [N, H, W, 3] uint8 -> [N, H, W, 3] uint8."""
-    if isinstance(images, np.ndarray) and images.dtype == np.uint8:
-        return images
-    x = torch.as_tensor(images).detach().float().cpu()
+def _to_uint8(images: torch.Tensor) -> np.ndarray:
+    """[N, 3, H, W] in [-1, 1] -> [N, H, W, 3] uint8."""
+    x = images.detach().float().cpu()
     x = ((x.clamp(-1, 1) + 1) * 127.5).round().to(torch.uint8)
     return x.permute(0, 2, 3, 1).numpy()

@@ -125,26 +125,26 @@ class Disturbances:
         return world.reached()
 
     # ---------------------------------------------------------------- fires
-    def _free_spot(self, world: TabletopWorld, near=None, distance=None) -> tuple[np.ndarray, float]:
-        """A table spot (x, y) clear of the distractors and the hand; ``near`` +- ``distance`` if given."""
+    def _free_spot(self, world: TabletopWorld, near=None) -> tuple[np.ndarray, float]:
+        """A table spot (x, y) and yaw clear of the distractors and the fingers; ``near`` + shift_range if given."""
         others = [(world.position(d.uid), d.spec.radius) for d in world.distractors]
-        ee = world.ee_position()
+        fingers = world.finger_positions()
         r = world.target.spec.radius
-        for _ in range(200):
+        for _ in range(500):
             if near is None:
                 xy = np.array([self._rng.uniform(*PICK_AREA[0]), self._rng.uniform(*PICK_AREA[1])])
             else:
-                a = self._rng.uniform(-np.pi, np.pi)
-                xy = near[:2] + distance * np.array([np.cos(a), np.sin(a)])
+                a, d = self._rng.uniform(-np.pi, np.pi), self._rng.uniform(*self.shift_range)
+                xy = near[:2] + d * np.array([np.cos(a), np.sin(a)])
             inside = AREA[0][0] <= xy[0] <= AREA[0][1] and AREA[1][0] <= xy[1] <= AREA[1][1]
             clear = all(np.linalg.norm(xy - o[:2]) > r + ro + 0.02 for o, ro in others)
-            if inside and clear and np.linalg.norm(xy - ee[:2]) > r + 0.05:
+            if inside and clear and all(np.linalg.norm(xy - f[:2]) > r + 0.025 for f in fingers):
                 return xy, float(self._rng.uniform(-np.pi, np.pi))
-        return (np.array(near[:2]) if near is not None else xy), 0.0
+        raise RuntimeError(f"no free table spot for the {world.target.name} (seed {world.seed})")
 
     def _fire_shift(self, world: TabletopWorld) -> dict[str, Any]:
         start = world.position(world.target.uid)
-        xy, yaw = self._free_spot(world, start, self._rng.uniform(*self.shift_range))
+        xy, yaw = self._free_spot(world, start)
         world.move_target(xy, yaw)
         return {"distance": float(np.linalg.norm(xy - start[:2]))}
 

@@ -49,6 +49,7 @@ class TabletopEnv(gym.Env):
             np.append(lower, 0.0).astype(np.float32), np.append(upper, 1.0).astype(np.float32), dtype=np.float32
         )
         self._frame: np.ndarray | None = None
+        self._steps, self._success = 0, False
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
@@ -79,7 +80,7 @@ class TabletopEnv(gym.Env):
         rgb, seg = self.world.render()
         self._frame = rgb
         info = self.world.evaluate()
-        info["success"] = bool(info["success"] or getattr(self, "_success", False))
+        info["success"] = bool(info["success"] or self._success)
         info.update(
             step=self._steps, state=self.world.state(), seg=seg,
             disturbances=[dict(e) for e in self.disturbances.events],

@@ -82,6 +82,3 @@ class Panda:
             maxNumIterations=200, residualThreshold=1e-5,
         )
         return np.clip(np.array(q[:7]), self.lower, self.upper)
-
-    def finger_links(self) -> tuple[int, int]:
-        return FINGER_JOINTS

@@ -22,7 +22,7 @@ from pybullet_utils.bullet_client import BulletClient
 from tfa_lightning.sim.camera import Camera
 from tfa_lightning.sim.commands import SCENE_OBJECTS, Command
 from tfa_lightning.sim.objects import SPECS, ObjectSpec, make_object
-from tfa_lightning.sim.robot import EE_LINK, FINGER_JOINTS, Panda
+from tfa_lightning.sim.robot import FINGER_JOINTS, Panda
 
 TABLE_Z = 0.0  # table top height; the robot base stands level with it
 TABLE_CENTER = (0.35, 0.0)
@@ -250,6 +250,9 @@ class TabletopWorld:
 
     def yaw(self, uid: int) -> float:
         return float(p.getEulerFromQuaternion(self.bc.getBasePositionAndOrientation(uid)[1])[2])
+
+    def finger_positions(self) -> list[np.ndarray]:
+        return [np.array(self.bc.getLinkState(self.robot.uid, f)[4]) for f in FINGER_JOINTS]
 
     def ee_position(self) -> np.ndarray:
         return self.robot.ee_pose()[0]

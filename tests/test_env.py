@@ -1,0 +1,70 @@
+"""TabletopEnv: the gymnasium contract, info keys, config errors, step limit."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from omegaconf import OmegaConf
+
+import tfa_lightning.sim  # noqa: F401  (registers TFATabletop-v0)
+from tfa_lightning.sim.commands import COMMANDS
+from tfa_lightning.sim.env import TabletopEnv
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+INFO_KEYS = {"success", "task_done", "at_home", "reached", "wrong_object", "phase", "step", "state", "seg", "disturbances"}
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = TabletopEnv(sim={"image_size": 32})
+    yield e
+    e.close()
+
+
+def test_env_checker_passes(env):
+    check_env(env, skip_render_check=True)
+
+
+def test_registered_id_makes_the_env_from_the_sim_config():
+    cfg = OmegaConf.load(CONF / "sim" / "default.yaml")
+    cfg.image_size = 16  # ${scale.image_size} outside a composed config
+    e = gym.make("TFATabletop-v0", sim=OmegaConf.to_container(cfg, resolve=True))
+    obs, info = e.reset(seed=1, options={"command": "push the blue box from left to right"})
+    assert obs.shape == (16, 16, 3) and e.unwrapped.max_steps == cfg.max_steps
+    assert e.unwrapped.world.renderer == "tiny"
+    e.close()
+
+
+def test_reset_and_step_info_follow_the_contract(env):
+    obs, info = env.reset(seed=5, options={"command": COMMANDS[3]})
+    assert INFO_KEYS <= set(info)
+    assert obs.dtype == np.uint8 and obs.shape == (32, 32, 3)
+    assert info["seg"].dtype == np.uint8 and info["seg"].shape == (32, 32)
+    assert info["state"].dtype == np.float32 and info["state"].shape == (8,)
+    assert info["step"] == 0 and info["disturbances"] == [] and info["phase"] == "approach"
+    action = env.unwrapped.world.home_state
+    obs, reward, terminated, truncated, info = env.step(action)
+    assert INFO_KEYS <= set(info) and info["step"] == 1
+    assert reward == 0.0 and not terminated and not truncated
+    assert np.allclose(info["state"], action, atol=0.02)
+
+
+def test_truncates_at_max_steps():
+    e = TabletopEnv(sim={"image_size": 16}, max_steps=3)
+    e.reset(seed=0, options={"command": COMMANDS[0]})
+    flags = [e.step(e.unwrapped.world.home_state)[3] for _ in range(3)]
+    assert flags == [False, False, True]
+    e.close()
+
+
+def test_bad_inputs_are_named(env):
+    with pytest.raises(ValueError, match="unknown sim config keys.*colour"):
+        TabletopEnv(sim={"image_size": 16, "colour": "red"})
+    with pytest.raises(ValueError, match="not one of the paper's commands|outside the vocabulary"):
+        env.reset(seed=0, options={"command": "pick up the green bowl"})
+    with pytest.raises(TypeError, match="options\\['command'\\]"):
+        env.reset(seed=0, options={"command": 3})

@@ -1,0 +1,45 @@
+"""The scripted expert through the one rollout loop: success on every command, determinism, smoothness."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tfa_lightning.rollout.runner import run_episode
+from tfa_lightning.sim.commands import COMMANDS
+from tfa_lightning.sim.env import TabletopEnv
+from tfa_lightning.sim.expert import ScriptedExpert
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = TabletopEnv(sim={"image_size": 32})
+    yield e
+    e.close()
+
+
+@pytest.mark.parametrize("command", COMMANDS, ids=lambda c: c.name)
+def test_expert_succeeds_on_every_command(env, command):
+    expert = ScriptedExpert(env)
+    for seed in (11, 12):
+        r = run_episode(env, expert, command, seed)
+        assert r.success, (command.name, seed, r.failure, r.info)
+        assert not r.info["wrong_object"]
+        assert r.steps <= env.max_steps // 2, "the step limit must leave a learned policy room"
+
+
+def test_same_seed_same_frames_and_actions(env):
+    expert = ScriptedExpert(env)
+    a = run_episode(env, expert, COMMANDS[1], 21, record=True)
+    run_episode(env, expert, COMMANDS[7], 22)  # another episode in between changes nothing
+    b = run_episode(env, expert, COMMANDS[1], 21, record=True)
+    assert np.array_equal(a.frames, b.frames) and np.array_equal(a.actions, b.actions)
+    c = run_episode(env, expert, COMMANDS[1], 23, record=True)
+    assert not np.array_equal(a.actions[: len(c.actions)], c.actions[: len(a.actions)])
+
+
+def test_motions_are_smooth_at_10hz(env):
+    r = run_episode(env, ScriptedExpert(env), COMMANDS[0], 31, record=True)
+    steps = np.abs(np.diff(r.actions[:, :7], axis=0)).max()
+    assert steps < 0.2, f"a joint target jumps {steps:.3f} rad in one 0.1 s step"
+    assert np.abs(r.states[1:, :7] - r.actions[:-1, :7]).max() < 0.1  # the arm tracks its targets

@@ -1,0 +1,204 @@
+"""The attention teacher: its formulation, the mask, the backbones, training on real episodes, the mask cache."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import lightning.pytorch as L
+import numpy as np
+import pytest
+import torch
+
+from tfa_lightning.data.datamodule import EpisodeDataModule
+from tfa_lightning.data.episode import read_episode
+from tfa_lightning.data.manifest import read_manifest
+from tfa_lightning.data.mask_cache import build_mask_cache, masks_key
+from tfa_lightning.lit.teacher import LitTeacher, load_teacher
+from tfa_lightning.models.backbones import RegionBackbone, VGG19Backbone, vgg19_features
+from tfa_lightning.models.mask import apply_mask, teacher_mask
+from tfa_lightning.models.teacher import build_teacher
+from tfa_lightning.report.attention import attention_on_target, uniform_on_target, word_retrieval
+from tfa_lightning.sim.commands import COMMANDS, VOCAB, parse_command
+
+# The default model config at test size (conf/model/teacher.yaml's keys).
+MODEL = {"name": "teacher", "backbone": "regions", "grid": 8, "d_phi": 64, "region_width": 16, "d_v": 32,
+         "d_h": 32, "d_psi": 32, "d_tau": 32, "lr": 3e-3, "mask": {"variant": "gaussian", "sigma": 0.5}}
+INFO = {"vocab_size": len(VOCAB), "n_objects": 8, "n_colours": 5, "image_size": 32,
+        "joint_stats": {"mean": [0.0] * 8, "std": [1.0] * 8}}
+
+
+def _inputs(n: int = 4, size: int = 32) -> tuple[torch.Tensor, torch.Tensor]:
+    torch.manual_seed(0)
+    tokens = torch.from_numpy(np.stack([COMMANDS[i % len(COMMANDS)].tokens() for i in range(n)]))
+    return torch.rand(n, 3, size, size) * 2 - 1, tokens
+
+
+def test_formulation_shapes_p_sums_to_one_and_padding_is_ignored():
+    net = build_teacher(MODEL, len(VOCAB)).eval()
+    frame, tokens = _inputs()
+    out = net(frame, tokens)
+    assert out.grid == (8, 8) and out.p.shape == (4, 64) and out.word_logits.shape == (4, len(VOCAB))
+    torch.testing.assert_close(out.p.sum(1), torch.ones(4))
+    # u is the hidden state after the last real word: trailing padding must not change it.
+    n = int((tokens[0] > 0).sum())
+    torch.testing.assert_close(net.encode_command(tokens[:1]), net.encode_command(tokens[:1, :n]))
+    with pytest.raises(ValueError, match="no tokens"):
+        net.encode_command(torch.zeros(1, 11, dtype=torch.long))
+
+
+def test_a_region_feature_sees_only_its_own_region():
+    backbone = RegionBackbone(grid=4, d_phi=16, width=8).eval()
+    x = torch.rand(1, 3, 32, 32)
+    y = x.clone()
+    y[:, :, :8, :8] = torch.rand(3, 8, 8)  # change region (0, 0) only
+    phi_x, _ = backbone(x)
+    phi_y, _ = backbone(y)
+    assert not torch.allclose(phi_x[0, 0], phi_y[0, 0])
+    torch.testing.assert_close(phi_x[0, 1:], phi_y[0, 1:])
+
+
+@pytest.mark.parametrize("variant", ["gaussian", "authors"])
+def test_mask_is_in_range_shaped_like_the_frame_and_peaks_where_attention_is(variant):
+    p = torch.full((2, 64), 0.1 / 63)
+    p[0, 9] = p[1, 54] = 0.9  # cells (1, 1) and (6, 6) of an 8 x 8 grid
+    mask = teacher_mask(p, (8, 8), (48, 40), variant=variant)
+    assert mask.shape == (2, 48, 40) and mask.min() >= 0 and torch.allclose(mask.amax(dim=(1, 2)), torch.ones(2))
+    assert mask[0, 9, 7] > 0.9 and mask[0, 39, 32] < 0.1 and mask[1, 39, 32] > 0.9
+    frame = torch.rand(2, 3, 48, 40) * 2 - 1
+    m = apply_mask(frame, mask)
+    assert m.shape == frame.shape and m.abs().max() <= 1
+    with pytest.raises(ValueError, match="variant"):
+        teacher_mask(p, (8, 8), (48, 40), variant="blur")
+
+
+def test_attention_on_target_and_word_retrieval_measure_what_they_say():
+    target = torch.zeros(2, 32, 32, dtype=torch.bool)
+    target[:, :8, :8] = True  # exactly region 0 of a 4 x 4 grid
+    p = torch.zeros(2, 16)
+    p[0, 0] = 1.0
+    p[1] = 1 / 16
+    share = attention_on_target(p, (4, 4), target)
+    torch.testing.assert_close(share, torch.tensor([1.0, 1 / 16]))
+    torch.testing.assert_close(uniform_on_target(target), torch.tensor([1 / 16, 1 / 16]))
+    assert attention_on_target(p, (4, 4), torch.zeros_like(target)).isnan().all()  # target not visible
+
+    box, qr = parse_command("push the blue box from left to right"), parse_command("push_black_and_white_qr_box")
+    bow = torch.from_numpy(np.stack([box.bag_of_words(), qr.bag_of_words()]))
+    logits = bow * 5 - 2  # every command word scores above every other word
+    assert word_retrieval(logits, bow).tolist() == [True, True]
+    logits[0, VOCAB.index("blue")] = -5.0  # "blue" falls below red/white/... : out of the top 4
+    assert word_retrieval(logits, bow).tolist() == [False, True]
+
+
+def test_vgg19_builds_from_a_torchvision_state_dict_and_refuses_without_one(tmp_path):
+    torch.manual_seed(0)
+    state = {f"features.{k}": v for k, v in vgg19_features().state_dict().items()}
+    state["classifier.0.weight"] = torch.zeros(2, 2)  # torchvision files carry the classifier too
+    path = tmp_path / "vgg19.pth"
+    torch.save(state, path)
+    backbone = VGG19Backbone(weights=str(path))
+    torch.testing.assert_close(backbone.features[34].weight, state["features.34.weight"])
+    with torch.no_grad():
+        phi, grid = backbone(torch.rand(1, 3, 32, 32) * 2 - 1)
+    assert grid == (14, 14) and phi.shape == (1, 196, 512)
+    assert not any(p.requires_grad for p in backbone.parameters())  # fixed pre-trained features
+    with pytest.raises(FileNotFoundError, match="nothing is downloaded.*vgg19_weights"):
+        build_teacher({"backbone": "vgg19", "vgg19_weights": None}, len(VOCAB))
+    with pytest.raises(FileNotFoundError, match="no such file"):
+        VGG19Backbone(weights=str(tmp_path / "missing.pth"))
+    torch.save({"features.0.weight": torch.zeros(1)}, tmp_path / "other.pth")
+    with pytest.raises(ValueError, match="not a torchvision VGG19"):
+        VGG19Backbone(weights=str(tmp_path / "other.pth"))
+
+
+# ----------------------------------------------------------------------------- real episodes
+
+
+def _val_metrics(trainer: L.Trainer, module: LitTeacher, dm: EpisodeDataModule) -> dict[str, float]:
+    return {k: float(v) for k, v in trainer.validate(module, datamodule=dm, verbose=False)[0].items()}
+
+
+@pytest.fixture(scope="module")
+def trained(push_dataset, tmp_path_factory):
+    """A teacher trained briefly on the tiny real push dataset: (checkpoint, metrics before, after, run folder)."""
+    torch.manual_seed(0)
+    work = tmp_path_factory.mktemp("teacher")
+    dm = EpisodeDataModule(push_dataset, mode="frames", batch_size=16, subsample=1)
+    dm.setup()
+    module = LitTeacher(MODEL, dm.data_info)
+    trainer = L.Trainer(max_epochs=12, accelerator="cpu", logger=L.loggers.CSVLogger(str(work), name="csv"),
+                        enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False,
+                        default_root_dir=str(work), num_sanity_val_steps=0, check_val_every_n_epoch=12)
+    before = _val_metrics(trainer, module, dm)
+    trainer.fit(module, datamodule=dm)
+    after = {k: float(v) for k, v in trainer.callback_metrics.items()}
+    ckpt = work / "teacher.ckpt"
+    trainer.save_checkpoint(str(ckpt))
+    return ckpt, before, after, work
+
+
+def test_training_on_real_episodes_lowers_the_loss_and_attends_to_the_target(trained):
+    _, before, after, work = trained
+    assert after["val/loss"] < 0.7 * before["val/loss"]
+    uniform = after["val/attention_uniform"]
+    assert 0 < uniform < 0.2
+    assert after["val/attention_on_target"] > 3 * uniform
+    assert after["val/attention_on_target"] > before["val/attention_on_target"] + 0.1
+    assert list((work / "figures").glob("teacher_attention_epoch*.png"))
+
+
+def test_checkpoint_loads_safely_and_gives_the_same_attention(trained, push_dataset):
+    ckpt, *_ = trained
+    teacher = load_teacher(ckpt)
+    raw = torch.load(str(ckpt), map_location="cpu", weights_only=True)
+    assert raw["hyper_parameters"]["model"]["grid"] == MODEL["grid"]
+    assert not teacher.training
+    frame, tokens = _inputs(2, 32)
+    mask = teacher.mask(frame, tokens)
+    assert mask.shape == (2, 32, 32) and 0 <= mask.min() and mask.max() <= 1
+    torch.save({"hyper_parameters": {"model": {"name": "tfa"}}}, ckpt.with_name("policy.ckpt"))
+    with pytest.raises(ValueError, match="not a teacher checkpoint"):
+        load_teacher(ckpt.with_name("policy.ckpt"))
+
+
+def test_mask_cache_is_built_once_reused_and_invalidated_when_the_teacher_changes(trained, push_dataset, tmp_path):
+    ckpt, *_ = trained
+    import shutil
+
+    root = Path(shutil.copytree(push_dataset, tmp_path / "push_tiny"))
+    mask_dir = build_mask_cache(ckpt, root, batch_size=16)
+    names = sorted(read_manifest(root)["split"]["train"] + read_manifest(root)["split"]["val"])
+    assert mask_dir.parent == root / "masks" and sorted(p.stem for p in mask_dir.glob("episode_*.npy")) == names
+    episode = read_episode(root / names[0])
+    masks = np.load(mask_dir / f"{names[0]}.npy")
+    assert masks.dtype == np.uint8 and masks.shape == (episode.length, *episode.frames.shape[1:3])
+    assert masks.reshape(len(masks), -1).max(1).min() >= 254  # each frame's mask peaks at 1
+
+    # The cached masks are the teacher's masks of those frames.
+    teacher = load_teacher(ckpt)
+    x = torch.from_numpy(episode.frames[:4]).permute(0, 3, 1, 2).float() / 127.5 - 1
+    expected = teacher.mask(x, torch.from_numpy(episode.command.tokens()).expand(4, -1)) * 255
+    assert (torch.from_numpy(masks[:4]).float() - expected).abs().max() <= 1
+
+    stamp = {p.name: p.stat().st_mtime_ns for p in mask_dir.iterdir()}
+    assert build_mask_cache(ckpt, root) == mask_dir  # reused: nothing rewritten
+    assert {p.name: p.stat().st_mtime_ns for p in mask_dir.iterdir()} == stamp
+
+    (mask_dir / f"{names[1]}.npy").unlink()  # an incomplete cache is completed, not trusted
+    assert build_mask_cache(ckpt, root) == mask_dir and (mask_dir / f"{names[1]}.npy").is_file()
+
+    changed = tmp_path / "changed.ckpt"  # a retrained teacher: other weights, other key
+    state = torch.load(str(ckpt), map_location="cpu", weights_only=True)
+    state["state_dict"] = {k: v + 0.01 if v.is_floating_point() else v for k, v in state["state_dict"].items()}
+    torch.save(state, changed)
+    other = build_mask_cache(changed, root)
+    assert other != mask_dir and other.name == masks_key(changed, teacher.mask_options)
+    assert build_mask_cache(ckpt, root, mask={"variant": "authors"}) not in (mask_dir, other)
+    assert json.loads((other / "complete.json").read_text())["episodes"] == names
+
+    dm = EpisodeDataModule(root, mode="windows", batch_size=2, window=4, subsample=2, mask_dir=mask_dir)
+    batch = next(iter(dm.val_dataloader()))
+    assert batch["masks"].shape == batch["frames"].shape
+    assert os.path.samefile(dm.mask_dir, mask_dir)
