@@ -13,9 +13,6 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-GENERATOR_MODELS = ("vae", "wo_tfa", "tfa")  # models whose generator gives x', m' (the gorilla figure)
-
-
 def policy_under_test(cfg: DictConfig) -> tuple[dict, dict]:
     """(policy spec, results meta) from ``ckpt`` or ``policy``; checkpoint errors come here, before any work."""
     from tfa_lightning.rollout.policies import read_policy_checkpoint
@@ -40,8 +37,8 @@ def main(cfg: DictConfig) -> float:
     from hydra.core.hydra_config import HydraConfig
 
     from tfa_lightning.report import tables
-    from tfa_lightning.report.gorilla import gorilla_figure, write_video
-    from tfa_lightning.rollout.evaluate import evaluate, resolve_commands
+    from tfa_lightning.rollout.evaluate import resolve_commands
+    from tfa_lightning.rollout.protocol import overall_rate, run_protocols
 
     spec, meta = policy_under_test(cfg)
     out = Path(cfg.out or HydraConfig.get().runtime.output_dir)
@@ -57,31 +54,12 @@ def main(cfg: DictConfig) -> float:
     choice = HydraConfig.get().runtime.choices.get("disturbance", "none")
     if choice != "none":
         protocols[choice] = OmegaConf.to_container(cfg.disturbance, resolve=True)
-    meta.update(task=task, episodes_per_command=cfg.episodes, start_seed=cfg.start_seed, sim=sim,
-                disturbances={k: v for k, v in protocols.items() if v is not None})
-    gorilla = spec["kind"] == "checkpoint" and meta["method"] in GENERATOR_MODELS
-
-    records = {}
-    for name, disturbance in protocols.items():
-        results = evaluate(
-            spec, commands, cfg.episodes, start_seed=cfg.start_seed, sim=sim, disturbance=disturbance,
-            workers=cfg.workers, keep_frames=cfg.n_videos,
-            keep_reconstructions=cfg.n_videos if gorilla and disturbance is not None else 0, progress=True,
-        )
-        records[name] = [r.record() for r in results]
-        kept = [r for r in results if r.frames is not None]
-        for r in kept:
-            write_video(r.frames, out / "videos" / f"{name}_{r.seed}.mp4")
-        shown = [r for r in kept if r.reconstructions is not None]
-        if shown:  # an episode in which the disturbance fired, when one did
-            r = next((r for r in shown if r.disturbances), shown[0])
-            print(f"gorilla figure: {gorilla_figure(r, out / f'gorilla_{name}_{r.seed}.png')}")
-
-    payload = tables.results_payload(records, meta)
-    tables.write_results(out, payload)
+    meta.update(task=task)
+    payload = run_protocols(spec, meta, commands, sim, protocols, out, episodes=cfg.episodes,
+                            start_seed=cfg.start_seed, workers=cfg.workers, n_videos=cfg.n_videos)
     print(tables.markdown(tables.table_rows(payload)), end="")
     print(f"results: {out / 'results.json'}")
-    return float(payload["protocols"]["benign"]["aggregate"]["overall"]["rate"])
+    return overall_rate(payload)
 
 
 if __name__ == "__main__":

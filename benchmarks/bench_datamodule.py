@@ -125,7 +125,7 @@ def main() -> None:
     parser.add_argument("--root", type=Path, default=None, help="an existing dataset (default: make one)")
     parser.add_argument("--scale", default="cpu", help="conf/scale/*: window, subsample, batch size, image size")
     parser.add_argument("--replicas", type=int, default=12)
-    parser.add_argument("--batches", type=int, default=3, help="timed policy training steps")
+    parser.add_argument("--batches", type=int, default=1, help="timed policy training steps")
     args = parser.parse_args()
     scale = OmegaConf.load(REPO / "conf" / "scale" / f"{args.scale}.yaml")
     args.batch_size, args.window, args.subsample = int(scale.batch_size), int(scale.window), int(scale.subsample)

@@ -5,10 +5,10 @@ discriminator_losses, generator_losses) on the same synthetic batches: the
 plain loop with torch optimizers, .backward() and clip_grad_norm_, Lightning
 through manual optimisation, its loop, hooks and self.log. The ratio is the
 cost of Lightning per batch; the issue's target is <= 1.05. Rounds alternate
-the order of the two sides so drift on a shared machine cancels. Per side the
-figure is the best round's per-batch time after warm-up batches (timeit's
-rule: on a busy machine the minimum is the least disturbed estimate); the
-median of the per-round paired ratios is printed too.
+the order of the two sides so drift cancels. Times are CPU seconds of this
+process (one torch thread), robust to neighbours on a shared machine; per side
+the figure is the best round's per-batch time after warm-up batches (timeit's
+rule), and the median of the per-round paired ratios is printed too.
 
     python benchmarks/bench_train_step.py [--model tfa] [--scale cpu] [--batch 4] [--window 4] \
         [--set visual_frames=2 --set res_blocks=0]
@@ -68,16 +68,21 @@ def data_info(size: int) -> dict:
     }  # fmt: skip
 
 
+def now() -> float:
+    """CPU seconds of this process: on a shared machine, what the step costs, not what the neighbours do."""
+    return time.process_time()
+
+
 class _Clock(pl.Callback):
     def __init__(self, warmup: int) -> None:
         self.warmup, self.start, self.end = warmup, 0.0, 0.0
 
     def on_train_batch_start(self, trainer, pl_module, batch, batch_idx) -> None:
         if batch_idx == self.warmup:
-            self.start = time.perf_counter()
+            self.start = now()
 
     def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx) -> None:
-        self.end = time.perf_counter()
+        self.end = now()
 
 
 def run_lightning(cfg: dict, batches: list, warmup: int) -> float:
@@ -87,6 +92,7 @@ def run_lightning(cfg: dict, batches: list, warmup: int) -> float:
     trainer = pl.Trainer(
         accelerator="cpu", devices=1, max_epochs=1, logger=False, enable_checkpointing=False,
         enable_progress_bar=False, enable_model_summary=False, num_sanity_val_steps=0, callbacks=[clock],
+        log_every_n_steps=10,  # as conf/trainer/cpu.yaml
     )  # fmt: skip
     trainer.fit(module, DataLoader(batches, batch_size=None))
     return (clock.end - clock.start) / (len(batches) - warmup)
@@ -108,14 +114,14 @@ def run_plain(cfg: dict, batches: list, warmup: int) -> float:
     start = 0.0
     for i, batch in enumerate(DataLoader(batches, batch_size=None)):
         if i == warmup:
-            start = time.perf_counter()
+            start = now()
         inp = model.inputs(batch)
         fwd = model.visual_forward(inp)
         if model.discriminator is not None:
             update(opts[0], model.discriminator_losses(inp, fwd)["d"])
         update(opts[-1], model.generator_losses(inp, fwd)["g"])
         model.batches_seen += 1
-    return (time.perf_counter() - start) / (len(batches) - warmup)
+    return (now() - start) / (len(batches) - warmup)
 
 
 def main() -> None:
@@ -140,7 +146,7 @@ def main() -> None:
         for side in ("lightning", "plain") if r % 2 == 0 else ("plain", "lightning"):
             fn = run_lightning if side == "lightning" else run_plain
             times[side].append(fn(cfg, batches, args.warmup))
-            print(f"round {r} {side:9s}: {1000 * times[side][-1]:8.1f} ms/batch", flush=True)
+            print(f"round {r} {side:9s}: {1000 * times[side][-1]:8.1f} ms/batch (CPU)", flush=True)
     light, plain = min(times["lightning"]), min(times["plain"])
     ratio = light / plain
     paired = statistics.median(a / b for a, b in zip(times["lightning"], times["plain"]))

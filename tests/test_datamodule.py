@@ -28,9 +28,11 @@ def _copy(dataset: Path, tmp_path: Path) -> Path:
 def test_windows_cover_every_step(T, window, subsample):
     starts = window_starts(T, window, subsample)
     span = (window - 1) * subsample + 1
-    assert all(0 <= s and s + span <= T for s in starts) and 0 in starts or T < span
+    assert len(starts) == len(set(starts)) and all(0 <= s and s + span <= T for s in starts)
+    assert (0 in starts) == (T >= span)
     covered = {s + subsample * i for s in starts for i in range(window)}
-    assert covered == (set(range(T)) if T - span + 1 >= subsample else covered) and len(starts) == len(set(starts))
+    offsets = max(0, min(subsample, T - span + 1))  # subsample phases that fit one window
+    assert covered == {t for t in range(T) if t % subsample < offsets}
 
 
 def test_missing_dataset_names_the_collect_command(tmp_path):

@@ -77,7 +77,7 @@ def windows(n: int, seed: int = 0) -> list[dict[str, torch.Tensor]]:
 def trainer(**kw) -> pl.Trainer:
     args = dict(
         accelerator="cpu", devices=1, logger=False, enable_checkpointing=False, enable_progress_bar=False,
-        enable_model_summary=False, num_sanity_val_steps=0,
+        enable_model_summary=False, num_sanity_val_steps=0, log_every_n_steps=1,
     )  # fmt: skip
     args.update(kw)
     return pl.Trainer(**args)

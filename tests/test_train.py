@@ -38,20 +38,22 @@ def test_main_job_trains_teacher_policy_and_evaluates(push_dataset, data_root, t
     assert Path(summary["best_ckpt"]).is_file()
     ev = summary["evaluation"]
     assert {"success", "results"} <= set(ev)
-    results = json.loads(Path(ev["results"]).read_text())
+    results = json.loads(Path(ev["results"]).read_text())["protocols"]["benign"]
     assert len(results["episodes"]) == 4  # one per push command
+    assert ev["expert_success"] >= 0.75 and ev["random_success"] == 0.0  # ceiling and floor in the same table
+    assert "expert" in Path(ev["table"]).read_text()
     assert (run / "csv" / "metrics.csv").is_file()
     assert any((run / "wandb").glob("offline-run-*"))
 
     # eval.py on the saved checkpoint reproduces the final evaluation episode by episode (same seeds).
     env = dict(os.environ, TFA_TORCH_THREADS="1")
     proc = subprocess.run([sys.executable, str(REPO / "eval.py"), f"ckpt={summary['best_ckpt']}", "episodes=1",
-                           "workers=1", "baselines=false", "hydra.run.dir=eval_out"], cwd=tmp_path, env=env,
+                           "workers=1", "n_videos=0", "hydra.run.dir=eval_out"], cwd=tmp_path, env=env,
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-4000:]
-    again = json.loads((tmp_path / "eval_out" / "results.json").read_text())
+    again = json.loads((tmp_path / "eval_out" / "results.json").read_text())["protocols"]["benign"]
     key = lambda e: (e["command"], e["seed"])  # noqa: E731
-    policy_eps = [e for e in results["episodes"] if e.get("method", "policy") not in ("expert", "random")]
+    policy_eps = results["episodes"]
     assert sorted(map(key, policy_eps)) == sorted(map(key, again["episodes"]))
     assert {key(e): e["success"] for e in policy_eps} == {key(e): e["success"] for e in again["episodes"]}
     assert {key(e): e["steps"] for e in policy_eps} == {key(e): e["steps"] for e in again["episodes"]}

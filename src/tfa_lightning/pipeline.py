@@ -257,7 +257,8 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         commands=[c.sentence for c in commands],
     )
     dm.setup("fit")
-    module = LitPolicy(model=plain(cfg.model), data_info=dm.data_info)
+    model_cfg = dict(plain(cfg.model), task=cfg.task.name)  # eval.py reads the task from the checkpoint
+    module = LitPolicy(model=model_cfg, data_info=dm.data_info)
     trainer: L.Trainer = instantiate(cfg.trainer, logger=instantiate_loggers(cfg) or False,
                                      callbacks=instantiate_callbacks(cfg))
     trainer.fit(module, datamodule=dm, ckpt_path=resume)

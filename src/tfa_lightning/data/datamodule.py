@@ -132,10 +132,16 @@ def _open_masks(path: Path, T: int, size: tuple[int, int]) -> np.ndarray:
     return masks
 
 
-def _to_chw(frames: np.ndarray) -> torch.Tensor:
-    """uint8 [..., H, W, 3] -> float32 [..., 3, H, W] in [-1, 1]."""
-    x = torch.from_numpy(np.ascontiguousarray(frames)).float().div_(127.5).sub_(1.0)
-    return x.movedim(-1, -3)
+def _to_chw(frames: np.ndarray) -> np.ndarray:
+    """uint8 [..., H, W, 3] -> float32 [..., 3, H, W] in [-1, 1].
+
+    In numpy, not torch: torch's intra-op threads in the main process (0 workers)
+    made this 8x slower on a busy 2-core machine.
+    """
+    x = np.moveaxis(frames, -1, -3).astype(np.float32)
+    x *= 1 / 127.5
+    x -= 1.0
+    return x
 
 
 def _command_keys(c: Command) -> dict[str, torch.Tensor]:
@@ -155,7 +161,7 @@ class FrameDataset(Dataset):
 
     def __getitem__(self, idx: int) -> dict[str, torch.Tensor]:
         i, t = self.items[idx]
-        return {"frame": _to_chw(self.store.frame(i, t)), **_command_keys(self.store.commands[i]),
+        return {"frame": torch.from_numpy(_to_chw(self.store.frame(i, t))), **_command_keys(self.store.commands[i]),
                 "target_mask": torch.from_numpy(self.store.seg(i, t) == 2),
                 "episode": torch.tensor(self.store.episodes[i].index), "step": torch.tensor(t)}
 
@@ -187,13 +193,13 @@ class WindowDataset(Dataset):
         e = self.store.episodes[i]
         steps = start + self.subsample * np.arange(self.window)
         frames = _to_chw(np.stack([self.store.frame(i, int(t)) for t in steps]))
-        sample = {"frames": frames, **_command_keys(self.store.commands[i]),
+        sample = {"frames": torch.from_numpy(frames), **_command_keys(self.store.commands[i]),
                   "states": torch.from_numpy((e.states[steps] - self.mean) / self.std),
                   "targets": torch.from_numpy((e.actions[steps] - self.mean) / self.std),
                   "first": torch.tensor(start == 0)}
         if self.store.mask_dir is not None:
-            m = torch.from_numpy(self.store.mask(i, steps).astype(np.float32) / 255.0)
-            sample["masks"] = frames * m[:, None]
+            mask = self.store.mask(i, steps).astype(np.float32) * (1 / 255)
+            sample["masks"] = torch.from_numpy(frames * mask[:, None])
         return sample
 
 

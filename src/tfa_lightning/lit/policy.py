@@ -258,8 +258,11 @@ class LitPolicy(pl.LightningModule):
         self._step(opts[-1], g_losses["g"])
         logs.update(g_losses)
         self.batches_seen += 1
-        self.log_dict({f"train/loss_{k}": v.detach() for k, v in logs.items()}, batch_size=inp["B"])
-        self.log("train/batches", self.batches_seen.float(), batch_size=inp["B"])
+        # Loggers only write every log_every_n_steps batches; self.log costs ~1 ms a call, so log only then.
+        every = self.trainer.log_every_n_steps
+        if every and int(self.batches_seen) % every == 0:
+            metrics = {f"train/loss_{k}": v.detach() for k, v in logs.items()}
+            self.log_dict(metrics | {"train/batches": self.batches_seen.float()}, batch_size=inp["B"])
 
     def on_train_epoch_end(self) -> None:
         schedulers = self.lr_schedulers()

@@ -15,7 +15,6 @@ import lightning.pytorch as L
 import torch
 import torch.nn.functional as F
 from torch import Tensor
-from torchmetrics import MeanMetric
 
 from tfa_lightning.models.mask import apply_mask, teacher_mask
 from tfa_lightning.models.teacher import TeacherOutput, build_teacher
@@ -47,9 +46,7 @@ class LitTeacher(L.LightningModule):
                              "the dataset was made with another vocabulary: collect it again")
         self.net = build_teacher(model, vocab_size, pretrained=pretrained)
         self.mask_options: dict[str, Any] = dict(model.get("mask") or {})
-        self.val_attention = MeanMetric(nan_strategy="ignore")
-        self.val_uniform = MeanMetric(nan_strategy="ignore")
-        self.val_retrieval = MeanMetric()
+        self._sums: dict[str, list[float]] = {}  # metric -> [sum, count] over the validation epoch
         self._examples: list[dict[str, Tensor]] = []
 
     def forward(self, frame: Tensor, tokens: Tensor) -> TeacherOutput:
@@ -71,13 +68,17 @@ class LitTeacher(L.LightningModule):
         n = len(batch["frame"])
         self.log("val/loss", F.binary_cross_entropy_with_logits(out.word_logits, batch["bow"]), batch_size=n,
                  prog_bar=True)
-        self.val_attention.update(attention_on_target(out.p, out.grid, batch["target_mask"]))
-        self.val_uniform.update(uniform_on_target(batch["target_mask"]))
-        self.val_retrieval.update(word_retrieval(out.word_logits, batch["bow"]).float())
-        self.log("val/attention_on_target", self.val_attention, prog_bar=True)
-        self.log("val/attention_uniform", self.val_uniform)
-        self.log("val/word_retrieval", self.val_retrieval, prog_bar=True)
+        self._accumulate("val/attention_on_target", attention_on_target(out.p, out.grid, batch["target_mask"]))
+        self._accumulate("val/attention_uniform", uniform_on_target(batch["target_mask"]))
+        self._accumulate("val/word_retrieval", word_retrieval(out.word_logits, batch["bow"]).float())
         self._keep_examples(batch)
+
+    def _accumulate(self, name: str, values: Tensor) -> None:
+        """Frame averages; NaN (target not visible) frames are left out."""
+        values = values[~values.isnan()]
+        acc = self._sums.setdefault(name, [0.0, 0.0])
+        acc[0] += float(values.sum())
+        acc[1] += len(values)
 
     def _keep_examples(self, batch: dict[str, Tensor]) -> None:
         seen = {int(e["episode"]) for e in self._examples}
@@ -87,6 +88,9 @@ class LitTeacher(L.LightningModule):
                 self._examples.append({k: batch[k][i].detach() for k in ("frame", "tokens", "episode")})
 
     def on_validation_epoch_end(self) -> None:
+        for name, (total, count) in self._sums.items():
+            self.log(name, total / count if count else float("nan"), prog_bar=name != "val/attention_uniform")
+        self._sums = {}
         if self._examples and not self.trainer.sanity_checking:
             self.log_figure(Path(self.trainer.default_root_dir) / "figures"
                             / f"teacher_attention_epoch{self.current_epoch:03d}.png")

@@ -18,6 +18,7 @@ TARGET = (0.38, 0.0, 0.0)
 UP = (0.0, 0.0, 1.0)
 FOV = 45.0  # degrees; frames the table's work area and the arm at home
 RENDERERS = ("tiny", "egl")
+LIGHT = (0.4, 0.2, 1.0)  # mostly ambient light: white objects stay white from this viewpoint
 
 
 class Camera:
@@ -56,7 +57,7 @@ class Camera:
         _, _, rgba, _, seg = self.bc.getCameraImage(
             self.size, self.size, self.view, self.proj,
             renderer=p.ER_BULLET_HARDWARE_OPENGL if self.renderer == "egl" else p.ER_TINY_RENDERER,
-            shadow=0, lightDirection=[0.4, 0.2, 1.0],
+            shadow=0, lightDirection=LIGHT, lightAmbientCoeff=0.8, lightDiffuseCoeff=0.3, lightSpecularCoeff=0.05,
         )
         rgb = np.asarray(rgba, dtype=np.uint8).reshape(self.size, self.size, 4)[..., :3]
         return np.ascontiguousarray(rgb), np.asarray(seg, dtype=np.int32).reshape(self.size, self.size)

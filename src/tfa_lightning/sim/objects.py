@@ -149,7 +149,7 @@ def make_object(bc, colour: str, name: str, position, yaw: float) -> int:
         mass = 0.3
     elif name == "plate":
         parts.cylinder(0.034, 0.016, [0, 0, 0.008], WHITE)
-        parts.cylinder(0.022, 0.0005, [0, 0, 0.0162], (0.82, 0.82, 0.82, 1.0), collide=False)  # the well
+        parts.cylinder(0.022, 0.0005, [0, 0, 0.0162], (0.88, 0.88, 0.88, 1.0), collide=False)  # the well
     elif name == "bubbles":
         parts.box([0.03, 0.03, 0.007], [0, 0, 0.007], RED)
         for i in (-1, 0, 1):

@@ -109,7 +109,7 @@ class TabletopWorld:
         half = [TABLE_HALF[0], TABLE_HALF[1], 0.3]
         table = bc.createMultiBody(
             0, bc.createCollisionShape(p.GEOM_BOX, halfExtents=half),
-            bc.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=(0.62, 0.55, 0.45, 1.0)),
+            bc.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=(0.47, 0.41, 0.34, 1.0)),
             basePosition=[TABLE_CENTER[0], TABLE_CENTER[1], TABLE_Z - 0.3],
         )
         bc.changeDynamics(table, -1, lateralFriction=0.5)
