@@ -127,6 +127,9 @@ def test_fewer_then_more_episodes_reuse_the_folder(reference, sim, tmp_path):
     assert read_manifest(out)["split"] == {"train": sorted(first.values()), "val": []}
     again = collect_dataset(out, "push", N, 0, 1, sim, progress=False)
     assert again["attempted"] == 0 and read_manifest(out)["split"] == read_manifest(reference[0])["split"]
+    stamp = [(out / f).stat().st_mtime_ns for f in (MANIFEST, "collect_summary.json")]
+    collect_dataset(out, "push", N, 0, 1, sim, progress=False)  # a no-op rerun (train.py's check) writes nothing
+    assert [(out / f).stat().st_mtime_ns for f in (MANIFEST, "collect_summary.json")] == stamp
 
 
 def test_overwrite_replaces_the_dataset(reference, sim, tmp_path):

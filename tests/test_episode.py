@@ -110,3 +110,15 @@ def test_shallow_validation_skips_pixels_but_reading_catches_them(episode):
     validate_episode(episode)  # structure is fine
     with pytest.raises(EpisodeError, match="unreadable PNG"):
         read_episode(episode)
+
+
+def test_show_writes_a_contact_sheet_and_a_video(episode, tmp_path):
+    import cv2
+    import imageio.v3 as iio
+
+    from tfa_lightning.data.show import main
+
+    sheet, mp4 = main([str(episode), "--out", str(tmp_path / "figs" / "demo"), "--frames", "4"])
+    assert sheet == tmp_path / "figs" / "demo.png" and cv2.imread(str(sheet)).shape[2] == 3
+    video = iio.imread(mp4)
+    assert video.shape == (5, 256, 256, 3)  # every step, upscaled

@@ -43,3 +43,19 @@ def test_motions_are_smooth_at_10hz(env):
     steps = np.abs(np.diff(r.actions[:, :7], axis=0)).max()
     assert steps < 0.2, f"a joint target jumps {steps:.3f} rad in one 0.1 s step"
     assert np.abs(r.states[1:, :7] - r.actions[:-1, :7]).max() < 0.1  # the arm tracks its targets
+
+
+def test_grasp_assist_mode_holds_the_object_by_a_constraint():
+    e = TabletopEnv(sim={"image_size": 16, "grasp_assist": True})
+    w = e.unwrapped.world
+    expert = ScriptedExpert(e)
+    obs, _ = e.reset(seed=41, options={"command": COMMANDS[3]})
+    expert.reset(COMMANDS[3])
+    held = False
+    for _ in range(e.max_steps):
+        obs, _, terminated, truncated, info = e.step(expert.act(obs))
+        held |= w.held(w.target.uid)  # in assist mode: the constraint exists
+        if terminated or truncated:
+            break
+    assert w.grasp_mode == "assist" and held and info["success"]
+    e.close()

@@ -4,7 +4,7 @@ renderer: tiny          # tiny | egl (egl falls back to tiny with a warning; epi
 gui: false              # true opens the PyBullet GUI (needs a display)
 control_hz: 10          # policy / recording rate
 physics_hz: 240         # physics substeps per second (a multiple of control_hz)
-max_steps: 200          # rollout step limit (20 s); the expert needs at most about 60 steps
+max_steps: 200          # rollout step limit (20 s); the expert needs at most about 70 steps
 n_distractors: [1, 3]   # other vocabulary objects per scene, inclusive range
 home_tolerance: 0.05    # m: end effector this close to its start position counts as "home"
-grasp_assist: true      # fixed constraint when both fingers pinch an object (see world.py); false = friction only
+grasp_assist: false     # false: real friction grasps; true: a fixed constraint once both fingers pinch (world.py)

@@ -25,7 +25,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Any
 
-from tfa_lightning.data.episode import (TMP_PREFIX, EpisodeError, episode_index, episode_name, validate_episode,
+from tfa_lightning.data.episode import (FORMAT_VERSION, TMP_PREFIX, EpisodeError, episode_index, episode_name, validate_episode,
                                         write_episode)
 from tfa_lightning.data.manifest import (MANIFEST, ManifestError, build_manifest, read_manifest,
                                          settings_hash, write_json_atomic)
@@ -211,8 +211,7 @@ def collect_dataset(out: Path | str, task: str, episodes_per_command: int, seed:
     if int(workers) < 1:
         raise ValueError(f"workers={workers!r}: use 1 or more")
     sim = json.loads(json.dumps(sim))  # plain JSON types, as the manifest will hold them
-    settings = {"format_version": build_manifest({}, (), 0)["format_version"], "task": task, "seed": int(seed),
-                "sim": sim}
+    settings = {"format_version": FORMAT_VERSION, "task": task, "seed": int(seed), "sim": sim}
     out = Path(out).resolve()
     out.mkdir(parents=True, exist_ok=True)
 
@@ -263,10 +262,13 @@ def collect_dataset(out: Path | str, task: str, episodes_per_command: int, seed:
 
         # The dataset is the first n saved attempts per command (a larger earlier run left more on disk).
         episodes = {COMMANDS[ci].name: [name_of((ci, a)) for a in sorted(done[ci])[:n]] for ci in done}
-        write_json_atomic(out / MANIFEST, build_manifest(settings, commands, n, episodes))
+        manifest = build_manifest(settings, commands, n, episodes)
         summary = _summary(out, task, n, seed, workers, commands, episodes, outcomes, reused, leftovers,
                            time.perf_counter() - t_start)
-        write_json_atomic(out / SUMMARY, summary)
+        changed = not (out / MANIFEST).exists() or json.loads((out / MANIFEST).read_text()) != manifest
+        if changed or summary["attempted"]:  # a no-op rerun keeps the files (and the last real run's summary)
+            write_json_atomic(out / MANIFEST, manifest)
+            write_json_atomic(out / SUMMARY, summary)
     if progress:
         _print_summary(summary)
     return summary

@@ -3,10 +3,12 @@
 One physics client per world (several worlds can live in one process). Every
 reset rebuilds the simulation from scratch, so a scene and everything that
 happens in it depend only on (command, seed, actions), never on earlier
-episodes. Grasping uses a documented assist (``grasp_mode == "assist"``): a
-fixed constraint between hand and object is made when both fingers touch the
-object while the gripper is told to close, and dropped when it is told to open;
-physics alone (``grasp_assist: false``) holds light objects but slips on some.
+episodes. Grasps are real friction grasps by default (``grasp_mode ==
+"friction"``: the expert succeeds on every pick object this way). A documented
+assist (``grasp_assist: true``, ``grasp_mode == "assist"``) adds a fixed
+constraint between hand and object once both fingers pinch it while the gripper
+is told to close, dropped when it is told to open, for policies whose grasps
+are too sloppy for friction.
 """
 
 from __future__ import annotations
@@ -63,7 +65,7 @@ class TabletopWorld:
         max_steps: int = 200,
         n_distractors: tuple[int, int] | list[int] = (1, 3),
         home_tolerance: float = 0.05,
-        grasp_assist: bool = True,
+        grasp_assist: bool = False,
     ) -> None:
         if physics_hz % control_hz:
             raise ValueError(f"sim.physics_hz={physics_hz} must be a multiple of sim.control_hz={control_hz}")
