@@ -41,4 +41,7 @@ optim:
   grad_clip: 5.0            # max grad norm per optimizer step (manual mode: LitPolicy clips itself)
   scheduler: none           # none | cosine (per epoch, over `epochs`)
 epochs: ${scale.policy_epochs}
+# Run time: the motor net re-reads the last agent_context latents from a zero LSTM state each
+# step, as in training windows (null: carry the LSTM state through the episode, as the paper).
+agent_context: ${scale.window}
 sample_actions: false       # run time: mean of the most probable component (false) or a draw (true)

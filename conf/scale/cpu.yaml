@@ -2,13 +2,16 @@
 name: cpu
 image_size: 64
 episodes_per_command: 60   # demonstrations per command collected for this scale
-width: 32                  # base conv width of encoder / generator / discriminator
+width: 16                  # base conv width of encoder / generator / discriminator
 z_dim: 32                  # primary latent size d_z
 lstm_hidden: 64
 mdn_components: 20
 window: 16                 # policy training window (steps)
-subsample: 2               # frames subsampled from the 10 Hz recording
+subsample: 1               # frames subsampled from the 10 Hz recording (1: the agent's own rate)
 batch_size: 16
 policy_epochs: 30
 teacher_epochs: 8
 eval_episodes: 20          # closed-loop episodes per command in the final evaluation
+policy_lr: 3.0e-4          # fewer updates fit the CPU budget than the authors' 1e-4 assumes
+visual_frames: 2           # frames per window that G and D see (E and the motor see all)
+res_blocks: 0              # residual blocks in E and D (the paper's nets have them; 1 at scale=paper)

@@ -37,6 +37,7 @@ from omegaconf import DictConfig, OmegaConf
 from tfa_lightning.models.discriminator import Discriminator, DiscriminatorOutput
 from tfa_lightning.models.encoder import Encoder, reparameterize
 from tfa_lightning.models.generator import Generator
+from tfa_lightning.models.mdn import MDNParams
 from tfa_lightning.models.motor import LSTMState, MotorNetwork
 from tfa_lightning.sim.commands import Command
 
@@ -313,7 +314,11 @@ def _to_uint8(image: torch.Tensor) -> np.ndarray:
 class PolicyAgent:
     """A trained LitPolicy behind the rollout interface: ``reset(command)``, ``act(frame) -> float32[8]``.
 
-    The module is put in eval mode. The LSTM state is carried from frame to frame and cleared by ``reset``. The
+    The module is put in eval mode. With ``context`` = the training window length (the
+    model's ``agent_context``), the motor network re-reads the last ``context`` latents
+    from a zero LSTM state at every step, exactly what it saw in training (windows that
+    start from a zero state); with ``context=None`` the LSTM state is carried from frame
+    to frame for the whole episode. ``reset`` clears either. The
     action is the mean of the most probable MDN component, or a draw with
     ``sample=True`` (default: the model's ``sample_actions``), denormalised to
     joint angles (rad) and gripper opening. With ``keep_reconstructions`` the
@@ -328,12 +333,15 @@ class PolicyAgent:
         self.keep_reconstructions = keep_reconstructions
         self.needs_state = bool(module.cfg["use_state"])
         self.device = next(module.parameters()).device
+        self.context = module.cfg.get("agent_context")
         self.state: LSTMState | None = None
+        self.history: list[tuple[torch.Tensor, torch.Tensor | None]] = []  # (z, joints) of the last frames
         self.bow: torch.Tensor | None = None
         self.last_reconstruction: tuple[np.ndarray, np.ndarray | None] | None = None
 
     def reset(self, command: Command) -> None:
         self.state = None
+        self.history = []
         self.last_reconstruction = None
         self.bow = torch.from_numpy(command.bag_of_words()).to(self.device)[None]
 
@@ -354,7 +362,14 @@ class PolicyAgent:
             if state is None:
                 raise ValueError("this policy was trained with use_state=true: call act(frame, state=info['state'])")
             joints = m.normalise(torch.as_tensor(state, dtype=torch.float32, device=self.device))[None]
-        params, self.state = m.motor.step(mu, self.state, joints)
+        if self.context:
+            self.history = [*self.history[-(int(self.context) - 1):], (mu, joints)]
+            z_seq = torch.stack([z for z, _ in self.history], dim=1)
+            j_seq = torch.stack([j for _, j in self.history], dim=1) if joints is not None else None
+            seq, _ = m.motor(z_seq, None, j_seq)
+            params = MDNParams(*(p[:, -1] for p in seq))
+        else:
+            params, self.state = m.motor.step(mu, self.state, joints)
         action = params.sample() if self.sample else params.mode()
         if self.keep_reconstructions:
             if m.generator is None:
