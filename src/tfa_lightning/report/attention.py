@@ -83,18 +83,20 @@ def plot_attention_examples(frames: Tensor, masked: Tensor, sentences: list[str]
     n = len(frames)
     cols = min(columns, n)
     blocks = -(-n // cols)
-    fig, axes = plt.subplots(2 * blocks, cols, figsize=(1.9 * cols, 4.6 * blocks), squeeze=False)
+    # Per block of columns: a row of frames, a row of masked frames, a row for the words.
+    fig, axes = plt.subplots(3 * blocks, cols, figsize=(1.9 * cols, 4.8 * blocks), squeeze=False,
+                             gridspec_kw={"height_ratios": [1, 1, 0.5] * blocks})
     for ax in axes.flat:
         ax.axis("off")
     for i in range(n):
-        r, c = 2 * (i // cols), i % cols
+        r, c = 3 * (i // cols), i % cols
         axes[r, c].imshow(_to_image(frames[i]))
         axes[r, c].set_title(fill(sentences[i], 22), fontsize=7)
         axes[r + 1, c].imshow(_to_image(masked[i]))
         said = set(words(sentences[i]))
         for j, w in enumerate(predicted[i]):
-            axes[r + 1, c].text(0.5, -0.08 - 0.12 * j, w, transform=axes[r + 1, c].transAxes, ha="center",
-                                va="top", fontsize=8, color="green" if w in said else "red")
+            axes[r + 2, c].text(0.5, 1 - 0.24 * j, w, transform=axes[r + 2, c].transAxes, ha="center", va="top",
+                                fontsize=8, color="green" if w in said else "red")
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
