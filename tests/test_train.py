@@ -14,7 +14,9 @@ import torch
 from conftest import REPO
 
 TINY = ["scale=tiny", "final_eval.episodes=1", "final_eval.baseline_episodes=1", "final_eval.workers=1",
-        "callbacks.rollout.every_n_epochs=0"]
+        "~callbacks.rollout", "~callbacks.best_checkpoint"]
+# The main job keeps its rollout callback (one episode per command) and best-by-success checkpoint.
+TINY_ROLLOUTS = [*TINY[:4], "callbacks.rollout.episodes_per_command=1", "callbacks.rollout.workers=1"]
 
 
 def run_train(args: list[str], cwd: Path, data_root: Path, check: bool = True) -> subprocess.CompletedProcess:
@@ -28,14 +30,15 @@ def run_train(args: list[str], cwd: Path, data_root: Path, check: bool = True) -
 
 @pytest.mark.slow
 def test_main_job_trains_teacher_policy_and_evaluates(push_dataset, data_root, tmp_path):
-    run_train(["model=tfa", "task=push", *TINY], tmp_path, data_root)
+    run_train(["model=tfa", "task=push", *TINY_ROLLOUTS], tmp_path, data_root)
     run = tmp_path / "outputs" / "push-tfa-tiny-seed0"
     summary = json.loads((run / "summary.json").read_text())
     # The teacher was trained once on this dataset and its masks cached beside it.
     assert Path(summary["teacher_ckpt"]).is_file()
     assert Path(summary["teacher_ckpt"]).is_relative_to(push_dataset / "teachers")
     assert any(Path(summary["mask_dir"]).glob("episode_*.npy"))
-    assert Path(summary["best_ckpt"]).is_file()
+    assert Path(summary["best_ckpt"]).is_file() and summary["best_ckpt"].split("/")[-1].startswith("best-")
+    assert any((run / "rollouts").rglob("*.mp4"))  # the callback's rollout videos
     ev = summary["evaluation"]
     assert {"success", "results"} <= set(ev)
     results = json.loads(Path(ev["results"]).read_text())["protocols"]["benign"]

@@ -3,7 +3,7 @@
 name: teacher
 backbone: regions        # regions: a small CNN on each of grid x grid regions, trained from scratch
                          # vgg19: the paper's VGG19 conv5_4 features (k = 14 x 14, d_phi = 512), frozen
-grid: 8                  # regions backbone: k = grid x grid regions
+grid: 32                 # regions backbone: k = grid x grid regions
 d_phi: 128               # regions backbone feature size (the paper's VGG19: 512)
 region_width: 32         # regions backbone conv width
 vgg19_weights: null      # backbone=vgg19: a local torchvision VGG19 state dict (.pth); nothing is downloaded

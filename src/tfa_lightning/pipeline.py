@@ -49,13 +49,14 @@ def task_commands(cfg: DictConfig):
 
 
 def ensure_dataset(cfg: DictConfig) -> Path:
-    """The run's episode folders; collected with the scripted expert when missing or incomplete."""
+    """The run's episode folders, collected with the scripted expert when missing or incomplete.
+
+    ``collect_dataset`` is idempotent (a complete dataset costs a check per episode) and is what
+    refuses a dataset made with other settings, so it is called every time.
+    """
     from tfa_lightning.data.collect import collect_dataset
 
     root = Path(cfg.data.root)
-    if (root / "manifest.json").exists() and _dataset_complete(root, cfg):
-        return root
-    log.info("collecting %s demonstrations per command into %s", cfg.data.episodes_per_command, root)
     collect_dataset(
         out=root,
         task=cfg.task.name,
@@ -65,14 +66,6 @@ def ensure_dataset(cfg: DictConfig) -> Path:
         sim=plain(cfg.sim),
     )
     return root
-
-
-def _dataset_complete(root: Path, cfg: DictConfig) -> bool:
-    manifest = json.loads((root / "manifest.json").read_text())
-    counts = manifest.get("counts", {})
-    want = int(cfg.data.episodes_per_command)
-    saved = [v.get("saved", v) if isinstance(v, dict) else v for v in counts.values()]
-    return bool(saved) and all(int(s) >= want for s in saved)
 
 
 # ----------------------------------------------------------------------------- teacher
@@ -274,10 +267,11 @@ def train(cfg: DictConfig) -> dict[str, Any]:
 
 
 def _best_checkpoint(trainer, out_dir: Path) -> Path | None:
-    cb = trainer.checkpoint_callback
-    for candidate in (getattr(cb, "best_model_path", ""), getattr(cb, "last_model_path", "")):
-        if candidate and Path(candidate).is_file():
-            return Path(candidate)
+    """The best checkpoint by rollout success when one was kept, else the last one."""
+    callbacks = trainer.checkpoint_callbacks
+    for path in [cb.best_model_path for cb in callbacks if cb.monitor] + [cb.last_model_path for cb in callbacks]:
+        if path and Path(path).is_file():
+            return Path(path)
     if trainer.fast_dev_run:
         return None
     path = out_dir / "checkpoints" / "final.ckpt"
