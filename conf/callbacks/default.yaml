@@ -2,7 +2,7 @@
 # Rollouts off: python train.py ~callbacks.rollout ~callbacks.best_checkpoint
 rollout:
   _target_: tfa_lightning.rollout.callback.RolloutCallback
-  every_n_epochs: 5
+  every_n_epochs: ${scale.rollout_every}
   episodes_per_command: 4        # per command of the task, on evaluation seeds
   task: ${task.name}
   commands: ${task.commands}

@@ -12,3 +12,4 @@ batch_size: 64
 policy_epochs: 200
 teacher_epochs: 30
 eval_episodes: 50
+rollout_every: 10

@@ -12,3 +12,4 @@ batch_size: 4
 policy_epochs: 1
 teacher_epochs: 1
 eval_episodes: 1
+rollout_every: 1

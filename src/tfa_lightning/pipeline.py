@@ -117,7 +117,7 @@ def fit_teacher(cfg: DictConfig, tcfg: DictConfig, root: Path, path: Path, logge
         pin_memory=bool(cfg.data.pin_memory),
         in_memory=bool(cfg.data.in_memory),
         window=int(cfg.data.window),
-        subsample=int(cfg.data.subsample),
+        subsample=int(tcfg.get("frame_subsample", 1)),
     )
     dm.setup("fit")
     module = LitTeacher(model=plain(tcfg), data_info=dm.data_info)
