@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
-from hydra.errors import MissingConfigException
 from omegaconf import OmegaConf
 from torch.utils.data import DataLoader
 
@@ -33,12 +32,9 @@ DATA_INFO = {
 
 
 def model_config(name: str, **overrides) -> dict:
-    """conf/model/<name>.yaml composed by Hydra at scale=tiny (through train.yaml when all its groups exist)."""
+    """conf/model/<name>.yaml composed by Hydra through train.yaml at scale=tiny."""
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        try:
-            cfg = compose("train", overrides=[f"model={name}", "scale=tiny"])
-        except MissingConfigException:  # other groups of train.yaml not written yet: model + scale only
-            cfg = OmegaConf.merge({"scale": OmegaConf.load(CONF / "scale" / "tiny.yaml")}, compose(f"model/{name}"))
+        cfg = compose("train", overrides=[f"model={name}", "scale=tiny"])
     model = OmegaConf.to_container(cfg.model, resolve=True)
     model["optim"]["lr"] = 1e-3  # a few steps must show the losses falling
     for key, value in overrides.items():
@@ -265,3 +261,29 @@ def test_clear_errors():
         module.inputs(batch)
     with pytest.raises(ValueError, match="no generator"):
         LitPolicy(model_config("just_encoder"), DATA_INFO).reconstruct(batch["frames"][:, 0], batch["bow"])
+
+
+def test_agent_context_reads_the_training_window_from_a_zero_state():
+    """With agent_context = W, the action at step t is the motor net's output at the last position of the
+    window of the last W frames, run from a zero LSTM state: exactly what training windows look like."""
+    torch.manual_seed(0)
+    module = LitPolicy(model_config("just_encoder", agent_context=3), DATA_INFO).eval()
+    frames = _frames(6)
+    agent = PolicyAgent(module)
+    agent.reset(COMMANDS[8])
+    acted = np.stack([agent.act(f) for f in frames])
+    bow = torch.from_numpy(COMMANDS[8].bag_of_words())[None]
+    with torch.no_grad():
+        x = torch.from_numpy(frames).permute(0, 3, 1, 2).float() / 127.5 - 1.0
+        mu, _ = module.encoder(x, bow.expand(len(frames), -1))
+        for t in range(len(frames)):
+            window = mu[max(0, t - 2): t + 1][None]
+            params, _ = module.motor(window)
+            expected = module.denormalise(params.mode()[:, -1])[0].numpy()
+            np.testing.assert_allclose(acted[t], expected, rtol=1e-5, atol=1e-6)
+    carried = PolicyAgent(LitPolicy(model_config("just_encoder", agent_context=None), DATA_INFO).eval())
+    carried.module.load_state_dict(module.state_dict())
+    carried.reset(COMMANDS[8])
+    longer = np.stack([carried.act(f) for f in frames])
+    np.testing.assert_allclose(longer[:3], acted[:3], rtol=1e-5, atol=1e-6)  # the same until the window is full
+    assert not np.allclose(longer[3:], acted[3:])  # then the carried state remembers more

@@ -25,6 +25,7 @@ from torch import Tensor
 
 from tfa_lightning.models.mask import attention_grid
 from tfa_lightning.sim.commands import COMMANDS, VOCAB, WORD_INDEX, words
+from tfa_lightning.report.figures import save_figure
 
 # Object and colour words, in VOCAB order.
 CONTENT_WORDS: tuple[str, ...] = tuple(
@@ -97,9 +98,4 @@ def plot_attention_examples(frames: Tensor, masked: Tensor, sentences: list[str]
         for j, w in enumerate(predicted[i]):
             axes[r + 2, c].text(0.5, 1 - 0.24 * j, w, transform=axes[r + 2, c].transAxes, ha="center", va="top",
                                 fontsize=8, color="green" if w in said else "red")
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from tfa_lightning.rollout.runner import EpisodeResult
+from tfa_lightning.report.figures import save_figure
 
 DISTURBANCE_LABEL = 255  # segmentation label of disturbance bodies (hands, gorilla)
 
@@ -55,12 +56,7 @@ def image_rows(
                 ax.set_title(column_titles[j], fontsize=8, color="red" if red else "black")
     if title:
         fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def pick_steps(length: int, n_columns: int, first_disturbance: int | None) -> np.ndarray:
