@@ -10,7 +10,7 @@ window: 16                 # policy training window (steps)
 subsample: 1               # frames subsampled from the 10 Hz recording (1: the agent's own rate)
 batch_size: 16
 policy_epochs: 30
-teacher_epochs: 3         # attention on target plateaus after ~2 epochs at this scale
+teacher_epochs: 8         # the attention "clicks" after 1-3 epochs, at a seed-dependent point
 eval_episodes: 20          # closed-loop episodes per command in the final evaluation
 policy_lr: 3.0e-4          # fewer updates fit the CPU budget than the authors' 1e-4 assumes
 visual_frames: 2           # frames per window that G and D see (E and the motor see all)
