@@ -163,3 +163,25 @@ def test_val_episodes_are_the_manifest_val_split(push_dataset):
     assert [e.name for e in episodes] == read_manifest(push_dataset)["split"]["val"]
     assert {e.command for e in episodes} == {parse_command(c["sentence"]) for c in read_manifest(push_dataset)["commands"]}
     assert all(e.frames is not None for e in episodes)
+
+
+def test_target_offset_and_window_stride(push_dataset):
+    """target_offset k: targets[t] is the action sent k - 1 steps after frame t (clipped at the end);
+    window_stride s < window: overlapping training windows starting every s steps."""
+    tiled = EpisodeDataModule(push_dataset, mode="windows", batch_size=2, window=4, subsample=1)
+    dm = EpisodeDataModule(push_dataset, mode="windows", batch_size=2, window=4, subsample=1, target_offset=3,
+                           window_stride=1)
+    tiled.setup()
+    dm.setup()
+    train = _raw(push_dataset, "train")
+    assert len(dm.train_set) == sum(e.length - 3 for e in train) > 3 * len(tiled.train_set)
+    assert len(dm.val_set) == len(tiled.val_set)  # validation keeps the tiles
+    mean, std = (np.array(dm.data_info["joint_stats"][k], np.float32) for k in ("mean", "std"))
+    assert dm.data_info["target_offset"] == 3
+    for idx in (0, len(dm.train_set) - 1):
+        i, start = dm.train_set.items[idx]
+        e = train[i]
+        want = e.actions[np.minimum(start + np.arange(4) + 2, e.length - 1)]
+        np.testing.assert_allclose(dm.train_set[idx]["targets"].numpy() * std + mean, want, atol=1e-5)
+    with pytest.raises(ValueError, match="target_offset"):
+        EpisodeDataModule(push_dataset, mode="windows", target_offset=0)

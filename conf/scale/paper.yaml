@@ -13,3 +13,5 @@ policy_epochs: 200
 teacher_epochs: 30
 eval_episodes: 50
 rollout_every: 10
+target_offset: 1
+window_stride: null

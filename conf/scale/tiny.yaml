@@ -13,3 +13,5 @@ policy_epochs: 1
 teacher_epochs: 1
 eval_episodes: 1
 rollout_every: 1
+target_offset: 2
+window_stride: null

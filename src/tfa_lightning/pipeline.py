@@ -248,6 +248,8 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         in_memory=bool(cfg.data.in_memory),
         mask_dir=mask_dir,
         commands=[c.sentence for c in commands],
+        target_offset=int(cfg.data.target_offset),
+        window_stride=cfg.data.window_stride,
     )
     dm.setup("fit")
     model_cfg = dict(plain(cfg.model), task=cfg.task.name)  # eval.py reads the task from the checkpoint

@@ -166,13 +166,18 @@ class FrameDataset(Dataset):
                 "episode": torch.tensor(self.store.episodes[i].index), "step": torch.tensor(t)}
 
 
-def window_starts(T: int, window: int, subsample: int) -> list[int]:
-    """First recorded steps of the windows of an episode of T steps (see the module docstring)."""
+def window_starts(T: int, window: int, subsample: int, stride: int | None = None) -> list[int]:
+    """First recorded steps of the windows of an episode of T steps (see the module docstring).
+
+    ``stride`` (in subsampled steps, default ``window``: tiles) < window gives overlapping
+    windows, so the policy is trained from a zero LSTM state at many more phases of the task.
+    """
     span = (window - 1) * subsample + 1
+    step = (stride or window) * subsample
     starts: list[int] = []
     for o in range(min(subsample, T - span + 1)):
         last = o + (T - span - o) // subsample * subsample
-        tiles = list(range(o, last + 1, window * subsample))
+        tiles = list(range(o, last + 1, step))
         starts += tiles if tiles[-1] == last else [*tiles, last]
     return starts
 
@@ -180,13 +185,24 @@ def window_starts(T: int, window: int, subsample: int) -> list[int]:
 class WindowDataset(Dataset):
     """Window samples for the policy: ``window`` subsampled consecutive steps of one episode."""
 
-    def __init__(self, store: _Store, window: int, subsample: int, mean: np.ndarray, std: np.ndarray) -> None:
+    def __init__(self, store: _Store, window: int, subsample: int, mean: np.ndarray, std: np.ndarray,
+                 target_offset: int = 1, stride: int | None = None) -> None:
         self.store, self.window, self.subsample = store, window, subsample
+        self.target_offset = target_offset
         self.mean, self.std = mean.astype(np.float32), std.astype(np.float32)
-        self.items = [(i, s) for i, e in enumerate(store.episodes) for s in window_starts(e.length, window, subsample)]
+        self.items = [(i, s) for i, e in enumerate(store.episodes)
+                      for s in window_starts(e.length, window, subsample, stride)]
 
     def __len__(self) -> int:
         return len(self.items)
+
+    def target_steps(self, steps: np.ndarray, length: int) -> np.ndarray:
+        """The action the expert sent ``target_offset`` steps on (1: the next joint angles).
+
+        Targets further ahead keep a learned policy from stalling: a 0.1 s target differs
+        from the current pose by less than the policy's error, so "stay" becomes a fixed point.
+        """
+        return np.minimum(steps + self.target_offset - 1, length - 1)
 
     def __getitem__(self, idx: int) -> dict[str, torch.Tensor]:
         i, start = self.items[idx]
@@ -195,7 +211,7 @@ class WindowDataset(Dataset):
         frames = _to_chw(np.stack([self.store.frame(i, int(t)) for t in steps]))
         sample = {"frames": torch.from_numpy(frames), **_command_keys(self.store.commands[i]),
                   "states": torch.from_numpy((e.states[steps] - self.mean) / self.std),
-                  "targets": torch.from_numpy((e.actions[steps] - self.mean) / self.std),
+                  "targets": torch.from_numpy((e.actions[self.target_steps(steps, e.length)] - self.mean) / self.std),
                   "first": torch.tensor(start == 0)}
         if self.store.mask_dir is not None:
             mask = self.store.mask(i, steps).astype(np.float32) * (1 / 255)
@@ -222,16 +238,19 @@ class EpisodeDataModule(L.LightningDataModule):
     def __init__(self, root: str | Path, mode: str = "frames", batch_size: int = 16, window: int = 16,
                  subsample: int = 2, num_workers: int = 0, pin_memory: bool = False, in_memory: bool = False,
                  mask_dir: str | Path | None = None, commands: list[str] | None = None,
-                 episodes_per_command: int | None = None, collect_seed: int = 0, collect_workers: int = 2) -> None:
+                 episodes_per_command: int | None = None, collect_seed: int = 0, collect_workers: int = 2,
+                 target_offset: int = 1, window_stride: int | None = None) -> None:
         super().__init__()
         if mode not in ("frames", "windows"):
             raise ValueError(f"mode={mode!r}: use 'frames' (teacher) or 'windows' (policy)")
-        for key, v in (("batch_size", batch_size), ("window", window), ("subsample", subsample)):
+        for key, v in (("batch_size", batch_size), ("window", window), ("subsample", subsample),
+                       ("target_offset", target_offset), ("window_stride", window_stride or 1)):
             if int(v) < 1:
                 raise ValueError(f"data.{key}={v!r}: use an int >= 1")
         self.root = Path(root)
         self.mode, self.batch_size, self.window, self.subsample = mode, int(batch_size), int(window), int(subsample)
         self.num_workers, self.pin_memory, self.in_memory = int(num_workers), bool(pin_memory), bool(in_memory)
+        self.target_offset, self.window_stride = int(target_offset), window_stride
         self.mask_dir = Path(mask_dir) if mask_dir is not None else None
         self.commands = list(commands) if commands is not None else None
         self.hint = collect_command(self.root, episodes_per_command, collect_seed, collect_workers)
@@ -268,15 +287,16 @@ class EpisodeDataModule(L.LightningDataModule):
         if self.mode == "frames":
             self.train_set, self.val_set = FrameDataset(train, self.subsample), FrameDataset(val, self.subsample)
         else:
-            self.train_set = WindowDataset(train, self.window, self.subsample, mean, std)
-            self.val_set = WindowDataset(val, self.window, self.subsample, mean, std)
+            self.train_set = WindowDataset(train, self.window, self.subsample, mean, std, self.target_offset,
+                                           self.window_stride)
+            self.val_set = WindowDataset(val, self.window, self.subsample, mean, std, self.target_offset)
             if len(self.train_set) == 0:
                 longest = max(e.length for e in train.episodes)
                 raise ValueError(f"{self.root}: no episode is long enough for window={self.window} x "
                                  f"subsample={self.subsample} ({(self.window - 1) * self.subsample + 1} steps; "
                                  f"the longest has {longest}): use a shorter data.window or data.subsample")
         self._info = {"vocab_size": len(VOCAB), "n_objects": len(OBJECT_CLASSES), "n_colours": len(COLOUR_CLASSES),
-                      "image_size": int(train.image_size[0]),
+                      "image_size": int(train.image_size[0]), "target_offset": self.target_offset,
                       "joint_stats": {"mean": [float(v) for v in mean], "std": [float(v) for v in std]}}
 
     @property
