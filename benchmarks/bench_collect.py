@@ -1,6 +1,6 @@
 """Collection throughput: episodes per second with 1 and with 2 workers, same run, same settings.
 
-    python benchmarks/bench_collect.py [--task push] [--episodes-per-command 2] [--image-size 64]
+    python benchmarks/bench_collect.py [--task push] [--episodes-per-command 6] [--image-size 64]
 
 Each worker count collects the same fresh dataset (the same seeds, so the same
 episodes) into its own temporary folder; wall time includes starting the
@@ -26,7 +26,7 @@ REPO = Path(__file__).resolve().parents[1]
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--task", default="push")
-    parser.add_argument("--episodes-per-command", type=int, default=2)
+    parser.add_argument("--episodes-per-command", type=int, default=6)
     parser.add_argument("--image-size", type=int, default=64, help="the cpu scale's frames")
     args = parser.parse_args()
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
