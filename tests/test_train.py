@@ -95,3 +95,9 @@ def test_bad_input_fails_before_any_work(data_root, tmp_path):
                         data_root, check=False)
     assert missing.returncode != 0 and "/no/such/teacher.ckpt" in missing.stderr
     assert not (tmp_path / "nodata").exists()  # nothing was collected for a run that could not start
+
+
+def test_debug_fast_runs_one_batch_through_everything(push_dataset, data_root, tmp_path):
+    run_train(["debug=fast", "model=wo_tfa"], tmp_path, data_root)
+    summary = json.loads((tmp_path / "outputs" / "push-wo_tfa-tiny-seed0" / "summary.json").read_text())
+    assert summary["epochs"] == 1 and "evaluation" not in summary  # fast_dev_run: no rollouts, no final eval
