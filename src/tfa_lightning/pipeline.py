@@ -263,7 +263,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     if cfg.final_eval.enabled and best is not None and not trainer.fast_dev_run:
         from tfa_lightning.rollout.final import final_evaluation
 
-        summary["evaluation"] = final_evaluation(cfg, best, commands, out_dir)
+        summary["evaluation"] = final_evaluation(cfg, best, commands, out_dir, epochs=trainer.current_epoch)
     _write_summary(out_dir, summary)
     return summary
 

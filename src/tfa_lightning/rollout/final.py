@@ -13,11 +13,13 @@ from tfa_lightning.rollout.protocol import overall_rate, run_protocols
 from tfa_lightning.sim.commands import Command
 
 
-def final_evaluation(cfg: DictConfig, ckpt: Path, commands: Sequence[Command], out_dir: Path) -> dict[str, Any]:
-    """Benign rollouts of ``ckpt`` and of the two baselines; writes ``out_dir/eval``."""
+def final_evaluation(cfg: DictConfig, ckpt: Path, commands: Sequence[Command], out_dir: Path,
+                     epochs: int) -> dict[str, Any]:
+    """Benign rollouts of ``ckpt`` and of the two baselines; writes ``out_dir/eval/epoch_NNN``
+    (a run resumed for more epochs gets a folder of its own: results are never overwritten)."""
     fe = cfg.final_eval
     sim = OmegaConf.to_container(cfg.sim, resolve=True)
-    root = out_dir / "eval"
+    root = out_dir / "eval" / f"epoch_{epochs:03d}"
     runs = [("policy", {"kind": "checkpoint", "path": str(ckpt), "sample": None}, str(cfg.model.name), int(fe.episodes))]
     if int(fe.baseline_episodes) > 0:
         runs += [("expert", {"kind": "expert"}, "expert", int(fe.baseline_episodes)),
