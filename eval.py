@@ -42,7 +42,6 @@ def main(cfg: DictConfig) -> float:
 
     spec, meta = policy_under_test(cfg)
     out = Path(cfg.out or HydraConfig.get().runtime.output_dir)
-    tables.check_free(out)
     task = OmegaConf.select(cfg, "task.name") or meta["task"]
     if task is None:
         raise ValueError(f"{cfg.ckpt} does not say which task it was trained on: give task=push|pick|all")

@@ -11,7 +11,6 @@ import hashlib
 import json
 import logging
 import os
-import shutil
 from pathlib import Path
 from typing import Any
 
@@ -180,12 +179,6 @@ def resolve_resume(cfg: DictConfig, out_dir: Path) -> str | None:
     return str(path)
 
 
-def atomic_copy(src: Path, dst: Path) -> None:
-    tmp = dst.with_name(dst.name + ".tmp")
-    shutil.copyfile(src, tmp)
-    os.replace(tmp, dst)
-
-
 # ----------------------------------------------------------------------------- the main job
 
 
@@ -283,6 +276,6 @@ def _best_checkpoint(trainer, out_dir: Path) -> Path | None:
 
 
 def _write_summary(out_dir: Path, summary: dict) -> None:
-    tmp = out_dir / "summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2, default=str))
-    os.replace(tmp, out_dir / "summary.json")
+    from tfa_lightning.data.manifest import write_json_atomic
+
+    write_json_atomic(out_dir / "summary.json", summary)
