@@ -13,7 +13,7 @@ import torch
 from tfa_lightning.data.datamodule import EpisodeDataModule, val_episodes, window_starts
 from tfa_lightning.data.episode import EpisodeError, read_episode
 from tfa_lightning.data.manifest import read_manifest
-from tfa_lightning.sim.commands import MAX_TOKENS, VOCAB, parse_command
+from tfa_lightning.sim.commands import MAX_TOKENS, VOCAB, WORD_INDEX, absent_target, parse_command, scene_object
 
 
 def _raw(root: Path, split: str) -> list:
@@ -61,6 +61,44 @@ def test_frame_samples_match_the_raw_files(push_dataset):
         np.testing.assert_array_equal(batch["target_mask"][k].numpy(), e.segs[t] == 2)
         np.testing.assert_array_equal(batch["tokens"][k].numpy(), e.command.tokens())
         assert int(batch["object"][k]) == e.command.object_id and int(batch["colour"][k]) == e.command.colour_id
+
+
+def test_absent_target_silences_only_the_words_no_present_object_says():
+    blue_box = parse_command("push the blue box from left to right")
+    target, weight = absent_target(blue_box, [("red", "bowl"), ("black", "dumbbell")])
+    assert target.sum() == 0 and set(np.flatnonzero(weight)) == {WORD_INDEX["blue"], WORD_INDEX["box"]}
+    # A QR box in view may say "box", a blue ring "blue": those words are left free (weight 0).
+    _, weight = absent_target(blue_box, [("black-and-white", "qr box"), ("blue", "ring")])
+    assert weight.sum() == 0
+    # The white robot arm is always in view: "white" is never silenced, "plate" is.
+    _, weight = absent_target(parse_command("push the white plate from left to right"), [("red", "bowl")])
+    assert set(np.flatnonzero(weight)) == {WORD_INDEX["plate"]}
+    assert scene_object("black-and-white qr box") == ("black-and-white", "qr box")
+    with pytest.raises(ValueError, match="green frog"):
+        scene_object("green frog")
+
+
+def test_frame_samples_ask_every_command_whose_object_is_not_in_the_scene(push_dataset):
+    dm = EpisodeDataModule(push_dataset, mode="frames", batch_size=1, subsample=1)
+    dm.setup()
+    episodes = {e.index: e for e in _raw(push_dataset, "train")}
+    commands = sorted({e.command for e in episodes.values()}, key=lambda c: c.sentence)
+    silenced = 0.0
+    for k in range(0, len(dm.train_set), 7):
+        item = dm.train_set[k]
+        e = episodes[int(item["episode"])]
+        present = [(e.command.colour, e.command.object)] + [scene_object(d) for d in e.meta["distractors"]]
+        assert item["neg_tokens"].shape == (len(commands), MAX_TOKENS)
+        for q, (tokens, target, weight) in enumerate(zip(item["neg_tokens"], item["neg_target"], item["neg_weight"])):
+            np.testing.assert_array_equal(tokens.numpy(), commands[q].tokens())
+            if (commands[q].colour, commands[q].object) in present:
+                assert weight.sum() == 0  # asked for an object in view: nothing to silence
+            else:
+                want_target, want_weight = absent_target(commands[q], present)
+                np.testing.assert_array_equal(weight.numpy(), want_weight)
+                np.testing.assert_array_equal(target.numpy(), want_target)
+                silenced += float(weight.sum())
+    assert silenced > 0
 
 
 def test_windows_line_up_frames_with_next_step_targets(push_dataset):

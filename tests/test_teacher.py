@@ -23,8 +23,9 @@ from tfa_lightning.report.attention import attention_on_target, uniform_on_targe
 from tfa_lightning.sim.commands import COMMANDS, VOCAB, parse_command
 
 # The default model config at test size (conf/model/teacher.yaml's keys).
-MODEL = {"name": "teacher", "backbone": "regions", "grid": 16, "d_phi": 64, "region_width": 16, "d_v": 32,
-         "d_h": 32, "d_psi": 32, "d_tau": 32, "lr": 3e-3, "mask": {"variant": "gaussian", "sigma": 0.5}}
+MODEL = {"name": "teacher", "backbone": "regions", "grid": 16, "d_phi": 64, "region_width": 16, "region_context": 2,
+         "d_v": 32, "d_h": 32, "d_psi": 32, "d_tau": 32, "absent_weight": 1.0, "entropy_weight": 0.02, "lr": 3e-3,
+         "mask": {"variant": "gaussian", "sigma": 0.5}}
 INFO = {"vocab_size": len(VOCAB), "n_objects": 8, "n_colours": 5, "image_size": 32,
         "joint_stats": {"mean": [0.0] * 8, "std": [1.0] * 8}}
 
@@ -48,15 +49,23 @@ def test_formulation_shapes_p_sums_to_one_and_padding_is_ignored():
         net.encode_command(torch.zeros(1, 11, dtype=torch.long))
 
 
-def test_a_region_feature_sees_only_its_own_region():
-    backbone = RegionBackbone(grid=4, d_phi=16, width=8).eval()
+@pytest.mark.parametrize("context", [0, 2, 3])
+def test_a_region_feature_sees_only_its_own_region_and_its_context(context):
+    backbone = RegionBackbone(grid=4, d_phi=16, width=8, context=context).eval()
     x = torch.rand(1, 3, 32, 32)
+    phi_x, _ = backbone(x)
     y = x.clone()
     y[:, :, :8, :8] = torch.rand(3, 8, 8)  # change region (0, 0) only
-    phi_x, _ = backbone(x)
     phi_y, _ = backbone(y)
     assert not torch.allclose(phi_x[0, 0], phi_y[0, 0])
-    torch.testing.assert_close(phi_x[0, 1:], phi_y[0, 1:])
+    others = list(range(1, 16)) if context == 0 else [r for r in range(16) if r not in (0, 1, 4, 5)]
+    torch.testing.assert_close(phi_x[0, others], phi_y[0, others])  # neighbours see it only through context
+    # Region (0, 1) spans columns 8..15: a pixel `context` columns left of it reaches it, one further does not.
+    for col, reaches in ((8 - context, True), (7 - context, False)):
+        z = x.clone()
+        z[:, :, 2, col] += 1.0
+        phi_z, _ = backbone(z)
+        assert torch.allclose(phi_z[0, 1], phi_x[0, 1]) is not reaches
 
 
 @pytest.mark.parametrize("variant", ["gaussian", "authors"])

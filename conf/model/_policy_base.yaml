@@ -39,7 +39,7 @@ optim:
   weight_decay: 1.0e-5
   betas: [0.9, 0.999]       # final code; the baseline used beta1 = 0.5
   grad_clip: 5.0            # max grad norm per optimizer step (manual mode: LitPolicy clips itself)
-  scheduler: none           # none | cosine (per epoch, over `epochs`)
+  scheduler: ${oc.select:scale.policy_scheduler,none}  # none | cosine (per epoch, over `epochs`)
 epochs: ${scale.policy_epochs}
 # Run time: the motor net re-reads the last agent_context latents from a zero LSTM state each
 # step, as in training windows (null: carry the LSTM state through the episode, as the paper).

@@ -6,12 +6,17 @@ backbone: regions        # regions: a small CNN on each of grid x grid regions, 
 grid: 32                 # regions backbone: k = grid x grid regions
 d_phi: 128               # regions backbone feature size (the paper's VGG19: 512)
 region_width: 32         # regions backbone conv width
+region_context: 2        # regions backbone: pixels around a region its feature also sees (0: none)
 vgg19_weights: null      # backbone=vgg19: a local torchvision VGG19 state dict (.pth); nothing is downloaded
 train_backbone: false    # backbone=vgg19: fine-tune the VGG19 features too
 d_v: 200                 # word embedding size
 d_h: 200                 # text LSTM cell size
 d_psi: 200               # joint text-visual space
 d_tau: 200               # hidden size of the word MLP tau
+# Beyond the paper's loss (both use scene-level labels or none, never pixels):
+absent_weight: 1.0       # also ask each frame for the dataset's objects NOT in its scene (episode meta): their
+                         # words must stay silent. Breaks "attention as a code" (naming the words from the arm)
+entropy_weight: 0.02     # penalty on the attention's entropy: a peaked map cannot spell words by mixing regions
 lr: 1.0e-3
 weight_decay: 0.0
 batch_size: 32

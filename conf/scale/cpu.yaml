@@ -9,12 +9,14 @@ mdn_components: 20
 window: 16                 # policy training window (steps)
 subsample: 1               # frames subsampled from the 10 Hz recording (1: the agent's own rate)
 batch_size: 16
-policy_epochs: 15
-teacher_epochs: 8         # the attention "clicks" after 1-3 epochs, at a seed-dependent point
+policy_epochs: 20
+teacher_epochs: 5          # the attention "clicks" in epoch 1 and is settled by epoch 3
 eval_episodes: 20          # closed-loop episodes per command in the final evaluation
 policy_lr: 3.0e-4          # fewer updates fit the CPU budget than the authors' 1e-4 assumes
+policy_scheduler: cosine   # decay to 0 over policy_epochs: the last epochs settle instead of jumping
 visual_frames: 2           # frames per window that G and D see (E and the motor see all)
 res_blocks: 0              # residual blocks in E and D (the paper's nets have them; 1 at scale=paper)
 rollout_every: 5          # closed-loop rollouts (and best-checkpoint choice) every N epochs
+rollout_episodes: 8       # per command in each rollout check (4 x 4 were too few to pick the best epoch)
 target_offset: 5          # learn the target 0.5 s ahead: next-step targets let the policy stall
 window_stride: 4          # overlapping training windows (4x the windows of tiling)

@@ -28,7 +28,8 @@ from torch.utils.data import DataLoader, Dataset
 
 from tfa_lightning.data.episode import Episode, EpisodeError, read_episode, read_png
 from tfa_lightning.data.manifest import MANIFEST, ManifestError, read_manifest
-from tfa_lightning.sim.commands import COLOUR_CLASSES, OBJECT_CLASSES, VOCAB, Command, parse_command
+from tfa_lightning.sim.commands import (COLOUR_CLASSES, OBJECT_CLASSES, VOCAB, Command, absent_target,
+                                       parse_command, scene_object)
 
 MASK_LRU = 16  # mask files kept mapped per worker
 STD_FLOOR = 1e-3  # a joint that never moves (e.g. the gripper in push) must not blow up when normalised
@@ -150,20 +151,41 @@ def _command_keys(c: Command) -> dict[str, torch.Tensor]:
 
 
 class FrameDataset(Dataset):
-    """Frame samples for the teacher: one item per (episode, step)."""
+    """Frame samples for the teacher: one item per (episode, step).
+
+    Each item also carries every command of the dataset as an *absent* query
+    (``neg_tokens`` [N, L], ``neg_target`` and ``neg_weight`` [N, |V|], N = the
+    dataset's commands): the word target of
+    :func:`~tfa_lightning.sim.commands.absent_target` where the command's object
+    is not in this episode's scene (its meta), weight 0 where it is.
+    """
 
     def __init__(self, store: _Store, subsample: int) -> None:
         self.store = store
         self.items = [(i, t) for i, e in enumerate(store.episodes) for t in range(0, e.length, subsample)]
+        queries = sorted(set(store.commands), key=lambda c: c.sentence)
+        self.neg_tokens = torch.from_numpy(np.stack([c.tokens() for c in queries])) if queries else None
+        self.absent: list[tuple[torch.Tensor, torch.Tensor]] = []  # per episode: (target, weight) [N, |V|]
+        for e, c in zip(store.episodes, store.commands):
+            try:
+                present = [(c.colour, c.object)] + [scene_object(d) for d in e.meta.get("distractors", [])]
+            except ValueError as err:
+                raise EpisodeError(e.path, f"meta.json distractors: {err}") from None
+            rows = [absent_target(q, present) if (q.colour, q.object) not in present
+                    else (np.zeros(len(VOCAB), np.float32),) * 2 for q in queries]
+            self.absent.append((torch.from_numpy(np.stack([t for t, _ in rows])),
+                                torch.from_numpy(np.stack([w for _, w in rows]))))
 
     def __len__(self) -> int:
         return len(self.items)
 
     def __getitem__(self, idx: int) -> dict[str, torch.Tensor]:
         i, t = self.items[idx]
+        target, weight = self.absent[i]
         return {"frame": torch.from_numpy(_to_chw(self.store.frame(i, t))), **_command_keys(self.store.commands[i]),
                 "target_mask": torch.from_numpy(self.store.seg(i, t) == 2),
-                "episode": torch.tensor(self.store.episodes[i].index), "step": torch.tensor(t)}
+                "episode": torch.tensor(self.store.episodes[i].index), "step": torch.tensor(t),
+                "neg_tokens": self.neg_tokens, "neg_target": target, "neg_weight": weight}
 
 
 def window_starts(T: int, window: int, subsample: int, stride: int | None = None) -> list[int]:

@@ -1,5 +1,18 @@
 """Training the attention teacher: multi-label cross-entropy against the command's bag of words.
 
+The paper's loss alone lets the teacher cheat ("attention as a code"): it can look at
+the robot arm, which is in every frame, at a spot chosen by the command, and decode the
+words from that spot. Two terms (weights in conf/model/teacher.yaml; 0 = the paper's
+loss alone) leave looking at the named object as the only way to a low loss:
+
+- ``absent_weight``: each frame is also asked for every command of the dataset whose
+  object is not in its scene (episode meta: scene-level labels, never pixels); those
+  commands' object and colour words must then stay silent
+  (:func:`tfa_lightning.sim.commands.absent_target`). A code that names the words from
+  the arm names them in these scenes too, and pays.
+- ``entropy_weight``: a penalty on the entropy of p. A peaked attention cannot spell
+  the words with a mixture of unrelated regions (the second kind of code seen).
+
 Validation measures what the attention is for (``tfa_lightning.report.attention``):
 attention on the target's pixels against a uniform map, word retrieval, and a
 Fig. 3-like picture (frames, masked frames, top words) written to the run folder
@@ -58,9 +71,27 @@ class LitTeacher(L.LightningModule):
         return teacher_mask(out.p, out.grid, tuple(frame.shape[-2:]), **self.mask_options)
 
     def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
-        out = self.net(batch["frame"], batch["tokens"])
-        loss = F.binary_cross_entropy_with_logits(out.word_logits, batch["bow"])
-        self.log("train/loss", loss, prog_bar=True, batch_size=len(batch["frame"]))
+        n = len(batch["frame"])
+        phi, grid = self.net.backbone(batch["frame"])
+        out = self.net.attend(phi, grid, batch["tokens"])
+        loss = F.binary_cross_entropy_with_logits(out.word_logits, batch["bow"])  # the paper's loss
+        self.log("train/loss_words", loss, batch_size=n)
+        weight = float(self.hparams["model"].get("absent_weight", 0.0))
+        if weight > 0 and "neg_tokens" in batch:
+            # The same frames asked for objects that are not there: their words must stay silent.
+            neg = self.net.attend(phi, grid, batch["neg_tokens"])  # every command of the dataset, of every frame
+            w = batch["neg_weight"]
+            absent = (F.binary_cross_entropy_with_logits(neg.word_logits, batch["neg_target"], reduction="none")
+                      * w).sum() / w.sum().clamp_min(1.0)
+            self.log("train/loss_absent", absent, batch_size=n)
+            loss = loss + weight * absent
+        entropy_weight = float(self.hparams["model"].get("entropy_weight", 0.0))
+        if entropy_weight > 0:
+            # A peaked attention cannot spell the words with a mixture of unrelated regions (a code).
+            entropy = -(out.p * out.p.clamp_min(1e-12).log()).sum(1).mean()
+            self.log("train/attention_entropy", entropy, batch_size=n)
+            loss = loss + entropy_weight * entropy
+        self.log("train/loss", loss, prog_bar=True, batch_size=n)
         return loss
 
     def validation_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:

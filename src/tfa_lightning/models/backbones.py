@@ -29,37 +29,45 @@ _IMAGENET_STD = (0.229, 0.224, 0.225)
 
 
 class RegionBackbone(nn.Module):
-    """k = grid x grid regions, each encoded individually by one shared CNN."""
+    """k = grid x grid regions, each encoded on its own by one shared local CNN.
 
-    def __init__(self, grid: int = 8, d_phi: int = 512, width: int = 32) -> None:
+    Fully convolutional with a bounded receptive field: the feature of a region is
+    computed from its own pixels plus ``context`` pixels around it (zero padding at
+    the frame border), then average-pooled over the region. ``context=0`` uses 1 x 1
+    convolutions, so a region sees nothing else; a little context (2 px at 64 x 64)
+    lets a 2 px region tell a bowl's rim from a box's edge. Computing the regions as
+    one convolution over the frame costs (region + 2 context)^2 / region^2 times less
+    than cutting out overlapping patches.
+    """
+
+    def __init__(self, grid: int = 8, d_phi: int = 512, width: int = 32, context: int = 0) -> None:
         super().__init__()
         if grid < 1:
             raise ValueError(f"model.grid must be >= 1, got {grid}")
+        if context < 0:
+            raise ValueError(f"model.region_context must be >= 0 pixels, got {context}")
         self.grid = grid
         self.d_phi = d_phi
-        self.cnn = nn.Sequential(
-            nn.Conv2d(3, width, 3, padding=1),
-            nn.BatchNorm2d(width),
-            nn.ReLU(inplace=True),
-            nn.Conv2d(width, 2 * width, 3, padding=1),
-            nn.BatchNorm2d(2 * width),
-            nn.ReLU(inplace=True),
-            # Average, not max: a region half covered by the object then looks
-            # less like it than one fully covered, which pulls attention onto the object.
-            nn.AdaptiveAvgPool2d(1),
-            nn.Flatten(),
-            nn.Linear(2 * width, d_phi),
-            nn.ReLU(inplace=True),
-        )
+        self.context = context
+        # max(2, context) convs; each 3 x 3 one adds a pixel of context a side (1 x 1 ones add none).
+        n = max(2, context)
+        kernels = [3] * context + [1] * (n - context)
+        widths = [3] + [width] * (n - 1) + [2 * width]
+        layers: list[nn.Module] = []
+        for k, cin, cout in zip(kernels, widths[:-1], widths[1:]):
+            layers += [nn.Conv2d(cin, cout, k, padding=k // 2), nn.BatchNorm2d(cout), nn.ReLU(inplace=True)]
+        self.local = nn.Sequential(*layers)
+        # Average, not max, over a region: a region half covered by the object then looks
+        # less like it than one fully covered, which pulls attention onto the object.
+        self.head = nn.Sequential(nn.Conv2d(2 * width, d_phi, 1), nn.ReLU(inplace=True))
 
     def forward(self, x: Tensor) -> tuple[Tensor, tuple[int, int]]:
-        b, g = x.shape[0], self.grid
+        g = self.grid
         ph, pw = math.ceil(x.shape[-2] / g), math.ceil(x.shape[-1] / g)
         if x.shape[-2:] != (g * ph, g * pw):
             x = F.interpolate(x, size=(g * ph, g * pw), mode="bilinear", align_corners=False)
-        patches = x.unfold(2, ph, ph).unfold(3, pw, pw)  # [B, 3, g, g, ph, pw]
-        patches = patches.permute(0, 2, 3, 1, 4, 5).reshape(b * g * g, x.shape[1], ph, pw)
-        return self.cnn(patches).view(b, g * g, self.d_phi), (g, g)
+        phi = self.head(F.avg_pool2d(self.local(x), (ph, pw)))  # [B, d_phi, g, g]
+        return phi.flatten(2).transpose(1, 2), (g, g)
 
 
 def vgg19_features() -> nn.Sequential:
@@ -130,7 +138,8 @@ def build_backbone(model: dict, pretrained: bool = True) -> nn.Module:
     name = model.get("backbone", "regions")
     if name == "regions":
         return RegionBackbone(grid=int(model.get("grid", 8)), d_phi=int(model.get("d_phi", 512)),
-                              width=int(model.get("region_width", 32)))
+                              width=int(model.get("region_width", 32)),
+                              context=int(model.get("region_context", 0)))
     if name == "vgg19":
         return VGG19Backbone(weights=model.get("vgg19_weights"), pretrained=pretrained,
                              trainable=bool(model.get("train_backbone", False)))

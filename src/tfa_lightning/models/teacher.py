@@ -55,11 +55,19 @@ class Teacher(nn.Module):
 
     def forward(self, frame: Tensor, tokens: Tensor) -> TeacherOutput:
         phi, grid = self.backbone(frame)  # [B, k, d_phi]
-        u = self.encode_command(tokens)  # [B, d_h]
-        psi = torch.tanh(self.W_f(phi) + self.W_u(u).unsqueeze(1))  # [B, k, d_psi]
-        p = torch.softmax(self.W_p(psi).squeeze(-1), dim=1)  # [B, k]
-        pooled = torch.einsum("bk,bkd->bd", p, phi)
-        return TeacherOutput(p=p, grid=grid, word_logits=self.tau(pooled))
+        return self.attend(phi, grid, tokens)
+
+    def attend(self, phi: Tensor, grid: tuple[int, int], tokens: Tensor) -> TeacherOutput:
+        """Attention and words for visual features ``phi`` [B, k, d_phi] and commands ``tokens`` [B, L],
+        or several commands per frame [B, Q, L] (outputs then [B, Q, ...]; W_f(phi) is shared)."""
+        many = tokens.dim() == 3
+        q = tokens.shape[1] if many else 1
+        u = self.encode_command(tokens.flatten(0, 1) if many else tokens).view(len(phi), q, -1)  # [B, Q, d_h]
+        psi = torch.tanh(self.W_f(phi).unsqueeze(1) + self.W_u(u).unsqueeze(2))  # [B, Q, k, d_psi]
+        p = torch.softmax(self.W_p(psi).squeeze(-1), dim=-1)  # [B, Q, k]
+        pooled = torch.einsum("bqk,bkd->bqd", p, phi)
+        out = TeacherOutput(p=p, grid=grid, word_logits=self.tau(pooled))
+        return out if many else TeacherOutput(p=p[:, 0], grid=grid, word_logits=out.word_logits[:, 0])
 
 
 def build_teacher(model: dict, vocab_size: int, pretrained: bool = True) -> Teacher:

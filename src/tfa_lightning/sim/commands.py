@@ -141,6 +141,37 @@ def bag_of_words(sentence: str) -> np.ndarray:
     return bow
 
 
+# Always in view, whatever the scene: the white Panda arm can say "white" in every frame.
+ALWAYS_IN_VIEW: tuple[tuple[str, str], ...] = (("white", "robot"),)
+
+
+def scene_object(name: str) -> tuple[str, str]:
+    """The (colour, object) of a scene object named like an episode's meta ("black dumbbell")."""
+    for c, o in SCENE_OBJECTS:
+        if name == f"{c} {o}":
+            return c, o
+    raise ValueError(f"{name!r} is not a scene object; known: {', '.join(f'{c} {o}' for c, o in SCENE_OBJECTS)}")
+
+
+def absent_target(command: Command, present: list[tuple[str, str]]) -> tuple[np.ndarray, np.ndarray]:
+    """The teacher's word target and weight [|V|] for a command whose object is *not* in the scene.
+
+    The command's colour and object words are 0 (nothing in view can say them) unless some
+    present object is also described by that word (a red distractor may say "red"; the white
+    robot arm, always in view, may say "white"): then, like every other word, they get weight 0. Only scene-level labels (which objects were
+    placed) are used, never pixels. This is what breaks "attention as a code": a teacher
+    that names the words from a fixed region (the robot arm) whatever the scene gets them
+    wrong here, so only looking at the object itself remains.
+    """
+    said = {w for c, o in [*present, *ALWAYS_IN_VIEW] for w in words(c) + words(o)}
+    target = np.zeros(len(VOCAB), dtype=np.float32)
+    weight = np.zeros(len(VOCAB), dtype=np.float32)
+    for w in words(command.colour) + words(command.object):
+        if w not in said:
+            weight[WORD_INDEX[w]] = 1.0
+    return target, weight
+
+
 def parse_command(text: str) -> Command:
     """The Command whose sentence (or name) is ``text``; a clear error otherwise."""
     key = " ".join(words(text))
