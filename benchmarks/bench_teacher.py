@@ -18,7 +18,6 @@ from pathlib import Path
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 import yaml
 
 from tfa_lightning.data.datamodule import EpisodeDataModule
@@ -74,9 +73,10 @@ def main() -> None:
         batches = [b for _, b in zip(range(args.steps), iter(loader))]
         load_s = (time.perf_counter() - t) / len(batches)
 
+        teacher.log = lambda *a, **k: None  # no Trainer here: the step's logging is a no-op
+
         def step(b: dict) -> None:
-            out = teacher(b["frame"], b["tokens"])
-            loss = F.binary_cross_entropy_with_logits(out.word_logits, b["bow"])
+            loss = teacher.training_step(b, 0)  # the real step: words + absent queries + entropy
             opt.zero_grad()
             loss.backward()
             opt.step()

@@ -108,7 +108,11 @@ def run_plain(cfg: dict, batches: list, warmup: int) -> float:
     def update(opt: torch.optim.Optimizer, loss: torch.Tensor) -> None:
         opt.zero_grad()
         loss.backward()
-        torch.nn.utils.clip_grad_norm_([p for g in opt.param_groups for p in g["params"]], clip)
+        owned = {id(p) for g in opt.param_groups for p in g["params"]}
+        for part in model.clip_modules():  # each part on its own, as LitPolicy does
+            params = [p for p in part.parameters() if id(p) in owned and p.grad is not None]
+            if params:
+                torch.nn.utils.clip_grad_norm_(params, clip)
         opt.step()
 
     start = 0.0

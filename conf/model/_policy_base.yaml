@@ -38,7 +38,7 @@ optim:
   lr: ${oc.select:scale.policy_lr,1.0e-4}
   weight_decay: 1.0e-5
   betas: [0.9, 0.999]       # final code; the baseline used beta1 = 0.5
-  grad_clip: 5.0            # max grad norm per optimizer step (manual mode: LitPolicy clips itself)
+  grad_clip: 5.0            # max grad norm of each part (D, E, G, motor) per step (LitPolicy clips itself)
   scheduler: ${oc.select:scale.policy_scheduler,none}  # none | cosine (per epoch, over `epochs`)
 epochs: ${scale.policy_epochs}
 # Run time: the motor net re-reads the last agent_context latents from a zero LSTM state each

@@ -239,10 +239,26 @@ class LitPolicy(pl.LightningModule):
             return opts, [torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=self.cfg["epochs"]) for opt in opts]
         return opts
 
+    def clip_modules(self) -> list[torch.nn.Module]:
+        """The parts whose gradients are clipped each on its own (``optim.grad_clip`` is per part).
+
+        One norm over E, G and the motor net let a saturated adversarial term (G's gradient
+        norm in the thousands while D wins) shrink the motor net's step a thousandfold: the
+        policy then learned only the mean action. Measured, see docs/STATUS.md.
+        """
+        parts = [self.discriminator, self.encoder, self.generator, self.motor]
+        return [m for m in parts if m is not None]
+
     def _step(self, opt, loss: torch.Tensor) -> None:
         opt.zero_grad()
-        self.manual_backward(loss)
-        self.clip_gradients(opt, gradient_clip_val=self.cfg["optim"]["grad_clip"], gradient_clip_algorithm="norm")
+        self.manual_backward(loss)  # precision 32 or bf16 (no grad scaler): the grads are unscaled here
+        clip = self.cfg["optim"]["grad_clip"]
+        if clip:
+            owned = {id(p) for g in opt.param_groups for p in g["params"]}
+            for part in self.clip_modules():
+                params = [p for p in part.parameters() if id(p) in owned and p.grad is not None]
+                if params:
+                    torch.nn.utils.clip_grad_norm_(params, clip)
         opt.step()
 
     def training_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> None:
