@@ -202,6 +202,10 @@ def test_checkpoint_loads_safely_and_gives_the_same_attention(trained, push_data
     frame, tokens = _inputs(2, 32)
     mask = teacher.mask(frame, tokens)
     assert mask.shape == (2, 32, 32) and 0 <= mask.min() and mask.max() <= 1
+    stale = dict(raw, state_dict={k.replace("backbone.local", "backbone.cnn"): v for k, v in raw["state_dict"].items()})
+    torch.save(stale, ckpt.with_name("stale.ckpt"))  # weights of another backbone layout
+    with pytest.raises(ValueError, match="stale.ckpt: its weights do not fit"):
+        load_teacher(ckpt.with_name("stale.ckpt"))
     torch.save({"hyper_parameters": {"model": {"name": "tfa"}}}, ckpt.with_name("policy.ckpt"))
     with pytest.raises(ValueError, match="not a teacher checkpoint"):
         load_teacher(ckpt.with_name("policy.ckpt"))

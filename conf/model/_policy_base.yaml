@@ -27,7 +27,7 @@ loss_weights:
   real: 1.0
   fake: 1.0
   noise: 1.0
-  gd: 1.0
+  gd: ${oc.select:scale.gd_weight,1.0}   # the cpu scale lowers it: see conf/scale/cpu.yaml
   rec: 1.0
   prior: 0.0167             # 1/60: with kl_per_pixel this is the authors' KL / (H*W*3*60)
   motor: 1.0

@@ -242,9 +242,9 @@ class LitPolicy(pl.LightningModule):
     def clip_modules(self) -> list[torch.nn.Module]:
         """The parts whose gradients are clipped each on its own (``optim.grad_clip`` is per part).
 
-        One norm over E, G and the motor net let a saturated adversarial term (G's gradient
-        norm in the thousands while D wins) shrink the motor net's step a thousandfold: the
-        policy then learned only the mean action. Measured, see docs/STATUS.md.
+        When D wins, G's gradient norm reaches the thousands (measured: 4500 against the motor
+        net's 23); one norm over E, G and the motor net then rescaled every part by that spike,
+        step by step, instead of only G.
         """
         parts = [self.discriminator, self.encoder, self.generator, self.motor]
         return [m for m in parts if m is not None]

@@ -158,5 +158,9 @@ def load_teacher(path: str | Path, map_location: str | torch.device = "cpu") -> 
         raise ValueError(f"{path} is not a teacher checkpoint (hyper_parameters.model.name="
                          f"{hp.get('model', {}).get('name')!r}); train one with python train.py model=teacher")
     teacher = LitTeacher(hp["model"], hp["data_info"], pretrained=False)
-    teacher.load_state_dict(ckpt["state_dict"])
+    try:
+        teacher.load_state_dict(ckpt["state_dict"])
+    except RuntimeError as e:  # e.g. a checkpoint of the older patch-cutting regions backbone
+        raise ValueError(f"{path}: its weights do not fit the teacher this version builds from its config "
+                         f"({str(e).splitlines()[0]}); train it again with python train.py model=teacher") from None
     return teacher.to(map_location).eval()
