@@ -2,7 +2,7 @@
 
 Both sides run the same module's pieces (inputs, visual_forward,
 discriminator_losses, generator_losses) on the same synthetic batches: the
-plain loop with torch optimizers, .backward() and clip_grad_norm_, Lightning
+plain loop with torch optimizers, .backward() and the same per-part clipping, Lightning
 through manual optimisation, its loop, hooks and self.log. The ratio is the
 cost of Lightning per batch; the issue's target is <= 1.05. Rounds alternate
 the order of the two sides so drift cancels. Times are CPU seconds of this
@@ -103,16 +103,11 @@ def run_plain(cfg: dict, batches: list, warmup: int) -> float:
     model = LitPolicy(cfg, data_info(cfg["image_size"])).train()
     opts = model.configure_optimizers()
     opts = opts[0] if isinstance(opts, tuple) else opts
-    clip = cfg["optim"]["grad_clip"]
 
     def update(opt: torch.optim.Optimizer, loss: torch.Tensor) -> None:
         opt.zero_grad()
         loss.backward()
-        owned = {id(p) for g in opt.param_groups for p in g["params"]}
-        for part in model.clip_modules():  # each part on its own, as LitPolicy does
-            params = [p for p in part.parameters() if id(p) in owned and p.grad is not None]
-            if params:
-                torch.nn.utils.clip_grad_norm_(params, clip)
+        model.clip_parts(opt)  # the same per-part clipping as LitPolicy's step
         opt.step()
 
     start = 0.0

@@ -249,16 +249,21 @@ class LitPolicy(pl.LightningModule):
         parts = [self.discriminator, self.encoder, self.generator, self.motor]
         return [m for m in parts if m is not None]
 
+    def clip_parts(self, opt: torch.optim.Optimizer) -> None:
+        """Clip the gradients of ``opt``'s parameters, each part of :meth:`clip_modules` on its own."""
+        clip = self.cfg["optim"]["grad_clip"]
+        if not clip:
+            return
+        owned = {id(p) for g in opt.param_groups for p in g["params"]}
+        for part in self.clip_modules():
+            params = [p for p in part.parameters() if id(p) in owned and p.grad is not None]
+            if params:
+                torch.nn.utils.clip_grad_norm_(params, clip)
+
     def _step(self, opt, loss: torch.Tensor) -> None:
         opt.zero_grad()
         self.manual_backward(loss)  # precision 32 or bf16 (no grad scaler): the grads are unscaled here
-        clip = self.cfg["optim"]["grad_clip"]
-        if clip:
-            owned = {id(p) for g in opt.param_groups for p in g["params"]}
-            for part in self.clip_modules():
-                params = [p for p in part.parameters() if id(p) in owned and p.grad is not None]
-                if params:
-                    torch.nn.utils.clip_grad_norm_(params, clip)
+        self.clip_parts(opt)
         opt.step()
 
     def training_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> None:
