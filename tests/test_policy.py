@@ -162,6 +162,43 @@ def test_d_step_updates_only_d_and_g_step_only_e_g_motor():
     assert all(torch.equal(spy.d_grads[0][n], spy.d_grads[1][n]) for n in spy.d_grads[0])
 
 
+def test_grad_clip_is_per_part_and_the_noise_pass_leaves_g_running_stats_alone():
+    torch.manual_seed(0)
+    module = LitPolicy(model_config("tfa"), DATA_INFO).train()
+    batch = {k: torch.stack([w[k] for w in windows(4)]) for k in windows(1)[0]}
+    inp = module.inputs(batch)
+    # What G's running statistics become after G(E(x)) alone ...
+    norms = [m for m in module.generator.modules() if isinstance(m, torch.nn.modules.batchnorm._BatchNorm)]
+    assert norms
+    start = [m.running_mean.clone() for m in norms]
+    torch.manual_seed(1)
+    with torch.no_grad():
+        mu, logvar = module.encoder(inp["x"], inp["bow"])
+        z = mu + torch.exp(0.5 * logvar) * torch.randn_like(mu)
+        index = inp["vis"]["index"]
+        module.generator(z if index is None else z[index], inp["vis"]["bow"])
+    alone = [m.running_mean.clone() for m in norms]
+    for m, s in zip(norms, start):
+        m.running_mean.copy_(s)
+    # ... is what they are after the whole visual forward, G(z ~ N(0, I)) for L_noise included.
+    torch.manual_seed(1)
+    with torch.no_grad():
+        module.visual_forward(inp)
+    for a, m in zip(alone, norms):
+        torch.testing.assert_close(m.running_mean, a)
+    # Clipping: a huge gradient on G leaves E's and the motor's gradients as they were.
+    opt = torch.optim.SGD([p for n, p in module.named_parameters() if not n.startswith("discriminator.")], lr=0.1)
+    for p in module.parameters():
+        p.grad = torch.full_like(p, 1e-4)
+    for p in module.generator.parameters():
+        p.grad = torch.full_like(p, 1e3)
+    module.clip_parts(opt)
+    clip = module.cfg["optim"]["grad_clip"]
+    norm = lambda part: float(torch.sqrt(sum((p.grad**2).sum() for p in part.parameters())))  # noqa: E731
+    assert norm(module.generator) == pytest.approx(clip, rel=1e-4)
+    assert all(torch.all(p.grad == 1e-4) for p in [*module.encoder.parameters(), *module.motor.parameters()])
+
+
 def test_visual_frames_and_res_blocks_make_a_cheaper_model_that_trains():
     torch.manual_seed(0)
     cfg = model_config("tfa", visual_frames=2, res_blocks=0, epochs=4)

@@ -23,6 +23,7 @@ to rebuild it in a rollout worker process.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 from collections.abc import Mapping
 from typing import Any
@@ -83,6 +84,21 @@ def _check(model: dict[str, Any], data_info: dict[str, Any]) -> None:
         raise ValueError(f"model.visual_frames={model['visual_frames']}: use null (all frames) or >= 1")
     if model["optim"]["scheduler"] not in ("none", "cosine"):
         raise ValueError(f"model.optim.scheduler={model['optim']['scheduler']!r}: use none or cosine")
+
+
+@contextlib.contextmanager
+def _frozen_running_stats(module: torch.nn.Module):
+    """BatchNorm layers normalise with batch statistics as usual but leave their running stats
+    alone: G's eval-mode statistics then describe G(E(x)), not a mix with G(z ~ N(0, I))."""
+    norms = [m for m in module.modules() if isinstance(m, torch.nn.modules.batchnorm._BatchNorm)]
+    saved = [m.momentum for m in norms]
+    for m in norms:
+        m.momentum = 0.0
+    try:
+        yield
+    finally:
+        for m, momentum in zip(norms, saved):
+            m.momentum = momentum
 
 
 def _class_loss(out: DiscriminatorOutput, objects: torch.Tensor, colours: torch.Tensor) -> torch.Tensor:
@@ -167,7 +183,7 @@ class LitPolicy(pl.LightningModule):
             z_vis = z if vis["index"] is None else z[vis["index"]]
             fwd["x_fake"], fwd["m_fake"] = self.generator(z_vis, vis["bow"])
             if self.discriminator is not None:
-                with torch.no_grad():
+                with torch.no_grad(), _frozen_running_stats(self.generator):
                     fwd["x_noise"], fwd["m_noise"] = self.generator(torch.randn_like(z_vis), vis["bow"])
         return fwd
 
