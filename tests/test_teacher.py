@@ -250,3 +250,14 @@ def test_mask_cache_is_built_once_reused_and_invalidated_when_the_teacher_change
     batch = next(iter(dm.val_dataloader()))
     assert batch["masks"].shape == batch["frames"].shape
     assert os.path.samefile(dm.mask_dir, mask_dir)
+
+
+def test_per_object_report_covers_the_validation_targets(trained, push_dataset):
+    from tfa_lightning.data.datamodule import val_episodes
+    from tfa_lightning.report.attention import per_object
+
+    ckpt, *_ = trained
+    result = per_object(ckpt, push_dataset, subsample=1)
+    assert set(result) == {e.command.object for e in val_episodes(push_dataset, images=False)}
+    for m in result.values():
+        assert 0 <= m["attention_on_target"] <= 1 and 0 <= m["word_retrieval"] <= 1

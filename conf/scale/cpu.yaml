@@ -13,8 +13,8 @@ policy_epochs: 20
 teacher_epochs: 5          # the attention "clicks" in epoch 1 and is settled by epoch 3
 eval_episodes: 20          # closed-loop episodes per command in the final evaluation
 policy_lr: 3.0e-4          # fewer updates fit the CPU budget than the authors' 1e-4 assumes
-gd_weight: 0.1             # L_GD weight: D wins early at this size and L_GD (~30) then drowns E's
-                           # motor gradient 3.4 : 1; at 0.1 the motor term leads E (measured, docs/STATUS.md)
+gd_weight: 0.1             # L_GD weight: D wins early at this size; the saturated L_GD (~30) then gives E
+                           # more gradient than L_motor (50 : 40); at 0.1 the motor term leads (docs/STATUS.md)
 policy_scheduler: cosine   # decay to 0 over policy_epochs: the last epochs settle instead of jumping
 visual_frames: 2           # frames per window that G and D see (E and the motor see all)
 res_blocks: 0              # residual blocks in E and D (the paper's nets have them; 1 at scale=paper)

@@ -171,8 +171,7 @@ class FrameDataset(Dataset):
                 present = [(c.colour, c.object)] + [scene_object(d) for d in e.meta.get("distractors", [])]
             except ValueError as err:
                 raise EpisodeError(e.path, f"meta.json distractors: {err}") from None
-            rows = [absent_target(q, present) if (q.colour, q.object) not in present
-                    else (np.zeros(len(VOCAB), np.float32),) * 2 for q in queries]
+            rows = [absent_target(q, present) for q in queries]  # all weight 0 where q's object is present
             self.absent.append((torch.from_numpy(np.stack([t for t, _ in rows])),
                                 torch.from_numpy(np.stack([w for _, w in rows]))))
 

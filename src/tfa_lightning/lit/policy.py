@@ -255,24 +255,19 @@ class LitPolicy(pl.LightningModule):
             return opts, [torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=self.cfg["epochs"]) for opt in opts]
         return opts
 
-    def clip_modules(self) -> list[torch.nn.Module]:
-        """The parts whose gradients are clipped each on its own (``optim.grad_clip`` is per part).
-
-        When D wins, G's gradient norm reaches the thousands (measured: 4500 against the motor
-        net's 23); one norm over E, G and the motor net then rescaled every part by that spike,
-        step by step, instead of only G.
-        """
-        parts = [self.discriminator, self.encoder, self.generator, self.motor]
-        return [m for m in parts if m is not None]
-
     def clip_parts(self, opt: torch.optim.Optimizer) -> None:
-        """Clip the gradients of ``opt``'s parameters, each part of :meth:`clip_modules` on its own."""
+        """Clip the gradients of ``opt``'s parameters part by part (D, E, G, motor; ``optim.grad_clip`` each).
+
+        When D wins, G's gradient norm reaches the thousands (one measured batch: 4500 for the
+        whole G step); one norm over E, G and the motor net then rescaled every part by that
+        spike, step by step, instead of only G.
+        """
         clip = self.cfg["optim"]["grad_clip"]
         if not clip:
             return
         owned = {id(p) for g in opt.param_groups for p in g["params"]}
-        for part in self.clip_modules():
-            params = [p for p in part.parameters() if id(p) in owned and p.grad is not None]
+        for part in (self.discriminator, self.encoder, self.generator, self.motor):
+            params = [] if part is None else [p for p in part.parameters() if id(p) in owned and p.grad is not None]
             if params:
                 torch.nn.utils.clip_grad_norm_(params, clip)
 

@@ -77,7 +77,7 @@ class LitTeacher(L.LightningModule):
         loss = F.binary_cross_entropy_with_logits(out.word_logits, batch["bow"])  # the paper's loss
         self.log("train/loss_words", loss, batch_size=n)
         weight = float(self.hparams["model"].get("absent_weight", 0.0))
-        if weight > 0 and "neg_tokens" in batch:
+        if weight > 0:
             # The same frames asked for objects that are not there: their words must stay silent.
             neg = self.net.attend(phi, grid, batch["neg_tokens"])  # every command of the dataset, of every frame
             w = batch["neg_weight"]

@@ -99,3 +99,44 @@ def plot_attention_examples(frames: Tensor, masked: Tensor, sentences: list[str]
             axes[r + 2, c].text(0.5, 1 - 0.24 * j, w, transform=axes[r + 2, c].transAxes, ha="center", va="top",
                                 fontsize=8, color="green" if w in said else "red")
     return save_figure(fig, path)
+
+
+@torch.no_grad()
+def per_object(teacher_ckpt: str | Path, root: str | Path, subsample: int = 3) -> dict[str, dict[str, float]]:
+    """Attention on target and word retrieval of a teacher on the validation frames of ``root``, per target object."""
+    from tfa_lightning.data.datamodule import EpisodeDataModule
+    from tfa_lightning.lit.teacher import load_teacher
+    from tfa_lightning.sim.commands import OBJECT_CLASSES
+
+    teacher = load_teacher(teacher_ckpt)
+    dm = EpisodeDataModule(root, mode="frames", batch_size=64, subsample=subsample)
+    dm.setup()
+    sums: dict[str, dict[str, list[float]]] = {}
+    for batch in dm.val_dataloader():
+        out = teacher.net(batch["frame"], batch["tokens"])
+        on_target = attention_on_target(out.p, out.grid, batch["target_mask"])
+        retrieved = word_retrieval(out.word_logits, batch["bow"]).float()
+        for k in range(len(on_target)):
+            acc = sums.setdefault(OBJECT_CLASSES[int(batch["object"][k])], {"attention_on_target": [], "word_retrieval": []})
+            if not on_target[k].isnan():
+                acc["attention_on_target"].append(float(on_target[k]))
+            acc["word_retrieval"].append(float(retrieved[k]))
+    return {obj: {k: float(np.mean(v)) if v else float("nan") for k, v in acc.items()} for obj, acc in sorted(sums.items())}
+
+
+def main(argv: list[str] | None = None) -> None:
+    import argparse
+    import json
+
+    parser = argparse.ArgumentParser(description="A teacher's attention on target and word retrieval per object.")
+    parser.add_argument("teacher_ckpt")
+    parser.add_argument("data", help="an episode dataset, e.g. data/push_cpu (its validation split is used)")
+    args = parser.parse_args(argv)
+    result = per_object(args.teacher_ckpt, args.data)
+    for obj, m in result.items():
+        print(f"{obj:10s} attention on target {m['attention_on_target']:.3f}   word retrieval {m['word_retrieval']:.3f}")
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()

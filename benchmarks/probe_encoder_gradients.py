@@ -1,0 +1,78 @@
+"""Which loss terms steer the policy's encoder, and how good its actions are against two baselines.
+
+    python benchmarks/probe_encoder_gradients.py CKPT [--data data/push_cpu] [--mask-dir DIR]
+
+Over a few training batches of the checkpoint's dataset: the mean norm of each L_G term's gradient on
+the encoder's parameters alone (weighted as in training). On the validation split: the action
+error (mean squared, joint units) of always predicting the mean target and of copying the
+current joints, the figures the policy's ``val/action_mse`` is read against. The README's
+L_GD finding came from this on a ``loss_weights.gd = 1`` checkpoint. The last line is JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from tfa_lightning.data.datamodule import EpisodeDataModule
+from tfa_lightning.lit.policy import LitPolicy
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("ckpt")
+    ap.add_argument("--data", default="data/push_cpu")
+    ap.add_argument("--batches", type=int, default=8, help="training batches the gradient norms are averaged over")
+    ap.add_argument("--mask-dir", default=None, help="the mask cache (default: the only one under DATA/masks)")
+    args = ap.parse_args()
+    torch.manual_seed(0)
+    ckpt = torch.load(args.ckpt, map_location="cpu", weights_only=True)
+    module = LitPolicy(**ckpt["hyper_parameters"])
+    module.load_state_dict(ckpt["state_dict"])
+    module.train()
+    info = ckpt["hyper_parameters"]["data_info"]
+    offset = int(info.get("target_offset", 1))
+    mask_dir = args.mask_dir
+    if module.cfg["use_masks"] and mask_dir is None:
+        caches = sorted((Path(args.data) / "masks").glob("*"))
+        if len(caches) != 1:
+            raise SystemExit(f"{args.data}/masks has {len(caches)} mask caches: pick one with --mask-dir")
+        mask_dir = caches[0]
+    dm = EpisodeDataModule(args.data, mode="windows", batch_size=16, window=16, subsample=1, mask_dir=mask_dir,
+                           target_offset=offset, window_stride=4)
+    dm.setup()
+
+    encoder = list(module.encoder.parameters())
+    norms: dict[str, list[float]] = {}
+    for _, batch in zip(range(args.batches), dm.train_dataloader()):
+        inp = module.inputs(batch)
+        losses = module.generator_losses(inp, module.visual_forward(inp))
+        for term in ("motor", "rec", "gd", "prior"):
+            if term in losses:
+                g = torch.autograd.grad(module.weights[term] * losses[term], encoder, retain_graph=True,
+                                        allow_unused=True)
+                norms.setdefault(term, []).append(float(torch.sqrt(sum((x ** 2).sum() for x in g if x is not None))))
+    grads = {term: float(np.mean(v)) for term, v in norms.items()}
+    for term, v in norms.items():
+        print(f"L_{term:6s} gradient norm on E over {len(v)} batches: mean {np.mean(v):8.3f} "
+              f"(min {min(v):.3f}, max {max(v):.3f})")
+
+    states, targets = [], []
+    for e in dm.val_set.store.episodes:
+        steps = np.arange(e.length)
+        targets.append(e.actions[np.minimum(steps + offset - 1, e.length - 1)])
+        states.append(e.states)
+    s, a = np.concatenate(states), np.concatenate(targets)
+    mean_mse, copy_mse = float(((a - a.mean(0)) ** 2).mean()), float(((a - s) ** 2).mean())
+    print(f"val action error of the mean target: {mean_mse:.4f}; of copying the current joints: {copy_mse:.4f}")
+    print(json.dumps({"probe": "encoder_gradients", "ckpt": args.ckpt, "gd_weight": module.weights["gd"],
+                      "encoder_grad_norm": grads, "mean_action_mse": round(mean_mse, 4),
+                      "copy_state_mse": round(copy_mse, 4)}))
+
+
+if __name__ == "__main__":
+    main()
