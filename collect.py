@@ -9,7 +9,7 @@ from omegaconf import DictConfig, OmegaConf
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="collect")
 def main(cfg: DictConfig) -> dict:
-    from tfa_lightning.data.collect import collect_dataset
+    from tfa_lightning.rollout.collect import collect_dataset
 
     return collect_dataset(out=cfg.out, task=cfg.task.name, episodes_per_command=cfg.episodes_per_command, seed=cfg.seed,
                            workers=cfg.workers, sim=OmegaConf.to_container(cfg.sim, resolve=True),

@@ -13,6 +13,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
+
 def policy_under_test(cfg: DictConfig) -> tuple[dict, dict]:
     """(policy spec, results meta) from ``ckpt`` or ``policy``; checkpoint errors come here, before any work."""
     from tfa_lightning.rollout.policies import read_policy_checkpoint

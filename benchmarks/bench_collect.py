@@ -18,7 +18,7 @@ from pathlib import Path
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from tfa_lightning.data.collect import collect_dataset
+from tfa_lightning.rollout.collect import collect_dataset
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -30,11 +30,11 @@ import torch
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from tfa_lightning.data.collect import collect_dataset
-from tfa_lightning.data.datamodule import EpisodeDataModule
+from tfa_lightning.core.commands import commands_for_task
 from tfa_lightning.data.episode import episode_index, episode_name, read_episode
 from tfa_lightning.data.manifest import MANIFEST, build_manifest, read_manifest, write_json_atomic
-from tfa_lightning.sim.commands import commands_for_task
+from tfa_lightning.lit.datamodule import EpisodeDataModule
+from tfa_lightning.rollout.collect import collect_dataset
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -80,7 +80,7 @@ def loader_rate(root: Path, masks: Path, workers: int, args) -> float:
                            subsample=args.subsample, num_workers=workers, mask_dir=masks)
     dm.setup()
     loader = dm.train_dataloader()
-    for epoch in range(2):
+    for _epoch in range(2):
         n, t0 = 0, time.perf_counter()
         for batch in loader:
             n += len(batch["frames"])

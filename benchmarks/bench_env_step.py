@@ -17,8 +17,8 @@ import time
 import numpy as np
 import pybullet as p
 
+from tfa_lightning.core.commands import COMMANDS
 from tfa_lightning.rollout.runner import run_episode
-from tfa_lightning.sim.commands import COMMANDS
 from tfa_lightning.sim.env import TabletopEnv
 from tfa_lightning.sim.expert import ScriptedExpert
 from tfa_lightning.sim.robot import ARM_JOINTS, FINGER_JOINTS, FINGER_MAX

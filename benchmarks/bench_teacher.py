@@ -20,12 +20,12 @@ import numpy as np
 import torch
 import yaml
 
-from tfa_lightning.data.datamodule import EpisodeDataModule
+from tfa_lightning.core.commands import commands_for_task
 from tfa_lightning.data.episode import episode_name, write_episode
 from tfa_lightning.data.manifest import MANIFEST, build_manifest, write_json_atomic
-from tfa_lightning.data.mask_cache import build_mask_cache
+from tfa_lightning.lit.datamodule import EpisodeDataModule
+from tfa_lightning.lit.mask_cache import build_mask_cache
 from tfa_lightning.lit.teacher import LitTeacher
-from tfa_lightning.sim.commands import commands_for_task
 
 CONF = Path(__file__).resolve().parents[1] / "conf" / "model" / "teacher.yaml"
 

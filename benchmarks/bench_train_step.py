@@ -29,8 +29,8 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 from torch.utils.data import DataLoader
 
+from tfa_lightning.core.commands import COLOUR_CLASSES, COMMANDS, OBJECT_CLASSES, VOCAB
 from tfa_lightning.lit.policy import LitPolicy
-from tfa_lightning.sim.commands import COLOUR_CLASSES, COMMANDS, OBJECT_CLASSES, VOCAB
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 

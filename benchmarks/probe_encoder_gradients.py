@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from tfa_lightning.data.datamodule import EpisodeDataModule
+from tfa_lightning.lit.datamodule import EpisodeDataModule
 from tfa_lightning.lit.policy import LitPolicy
 
 

@@ -11,7 +11,7 @@ defaults:
   - override hydra/hydra_logging: none
 
 episodes_per_command: 150    # the paper's 150 demonstrations per command
-seed: 0                      # base collection seed (tfa_lightning.sim.seeds.train_seed)
+seed: 0                      # base collection seed (tfa_lightning.core.seeds.train_seed)
 workers: 2                   # worker processes, one env each
 data_root: ${oc.env:TFA_DATA_ROOT,${hydra:runtime.cwd}/data}
 out: ${data_root}/${task.name}_${scale.name}   # where train.py looks (conf/data/default.yaml)

@@ -35,7 +35,7 @@ def data_root(tmp_path_factory) -> Path:
 def _collect(data_root: Path, task: str) -> Path:
     from omegaconf import OmegaConf
 
-    from tfa_lightning.data.collect import collect_dataset
+    from tfa_lightning.rollout.collect import collect_dataset
 
     cfg = compose_train([f"task={task}", "scale=tiny", f"data_root={data_root}"])
     sim = OmegaConf.to_container(cfg.sim, resolve=True)

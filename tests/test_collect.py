@@ -14,11 +14,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tfa_lightning.data.collect import collect_dataset
+from tfa_lightning.core.commands import COMMANDS, commands_for_task
+from tfa_lightning.core.seeds import train_seed
 from tfa_lightning.data.episode import TMP_PREFIX, read_episode, validate_episode
 from tfa_lightning.data.manifest import MANIFEST, ManifestError, read_manifest
-from tfa_lightning.sim.commands import COMMANDS, commands_for_task
-from tfa_lightning.sim.seeds import train_seed
+from tfa_lightning.rollout.collect import collect_dataset
 
 REPO = Path(__file__).resolve().parents[1]
 N = 2  # episodes per command

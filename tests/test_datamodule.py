@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 import torch
 
-from tfa_lightning.data.datamodule import EpisodeDataModule, val_episodes, window_starts
+from tfa_lightning.core.commands import MAX_TOKENS, VOCAB, WORD_INDEX, absent_target, parse_command, scene_object
+from tfa_lightning.data.datasets import val_episodes, window_starts
 from tfa_lightning.data.episode import EpisodeError, read_episode
 from tfa_lightning.data.manifest import read_manifest
-from tfa_lightning.sim.commands import MAX_TOKENS, VOCAB, WORD_INDEX, absent_target, parse_command, scene_object
+from tfa_lightning.lit.datamodule import EpisodeDataModule
 
 
 def _raw(root: Path, split: str) -> list:

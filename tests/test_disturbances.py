@@ -10,7 +10,7 @@ import pytest
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from tfa_lightning.sim.commands import COMMANDS, commands_for_task
+from tfa_lightning.core.commands import COMMANDS, commands_for_task
 from tfa_lightning.sim.disturbances import Disturbances
 from tfa_lightning.sim.env import TabletopEnv
 from tfa_lightning.sim.expert import ScriptedExpert

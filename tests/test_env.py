@@ -11,7 +11,7 @@ from gymnasium.utils.env_checker import check_env
 from omegaconf import OmegaConf
 
 import tfa_lightning.sim  # noqa: F401  (registers TFATabletop-v0)
-from tfa_lightning.sim.commands import COMMANDS
+from tfa_lightning.core.commands import COMMANDS
 from tfa_lightning.sim.env import TabletopEnv
 
 CONF = Path(__file__).resolve().parents[1] / "conf"

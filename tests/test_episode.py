@@ -8,8 +8,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tfa_lightning.data.episode import (FORMAT_VERSION, TMP_PREFIX, EpisodeError, read_episode, validate_episode,
-                                        write_episode)
+from tfa_lightning.data.episode import (
+    FORMAT_VERSION,
+    TMP_PREFIX,
+    EpisodeError,
+    read_episode,
+    validate_episode,
+    write_episode,
+)
 
 META = {"command": "push the blue box from left to right", "task": "push", "object": "box", "colour": "blue",
         "seed": 7, "renderer": "tiny", "distractors": ["red bowl"], "success": True}

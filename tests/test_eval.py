@@ -20,7 +20,7 @@ from tfa_lightning.rollout.policies import read_policy_checkpoint
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from eval import policy_under_test  # noqa: E402
-from tfa_lightning.sim.commands import COLOUR_CLASSES, COMMANDS, OBJECT_CLASSES, VOCAB
+from tfa_lightning.core.commands import COLOUR_CLASSES, COMMANDS, OBJECT_CLASSES, VOCAB
 
 torch.set_num_threads(1)
 REPO = Path(__file__).resolve().parents[1]

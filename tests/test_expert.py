@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tfa_lightning.core.commands import COMMANDS
 from tfa_lightning.rollout.runner import run_episode
-from tfa_lightning.sim.commands import COMMANDS
 from tfa_lightning.sim.env import TabletopEnv
 from tfa_lightning.sim.expert import ScriptedExpert
 

@@ -41,7 +41,7 @@ def test_state_is_carried_between_windows_and_matters():
 
 def test_skip_connections_and_shapes():
     net = _net()
-    assert [l.input_size for l in net.lstms] == [6, 16, 16]  # input, input + layer below, ...
+    assert [lstm.input_size for lstm in net.lstms] == [6, 16, 16]  # input, input + layer below, ...
     assert net.mdn.linear.in_features == 30  # all three hidden states feed the MDN
     params, state = net(torch.randn(2, 5, 6))
     assert params.mu.shape == (2, 5, 4, 8) and len(state) == 3

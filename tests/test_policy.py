@@ -17,8 +17,9 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 from torch.utils.data import DataLoader
 
-from tfa_lightning.lit.policy import LitPolicy, PolicyAgent, agent_from_spec, agent_spec
-from tfa_lightning.sim.commands import COLOUR_CLASSES, COMMANDS, MAX_TOKENS, OBJECT_CLASSES, VOCAB
+from tfa_lightning.core.commands import COLOUR_CLASSES, COMMANDS, MAX_TOKENS, OBJECT_CLASSES, VOCAB
+from tfa_lightning.lit.policy import LitPolicy
+from tfa_lightning.rollout.agent import PolicyAgent, agent_from_spec, agent_spec
 
 torch.set_num_threads(1)
 CONF = Path(__file__).resolve().parents[1] / "conf"

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 import torch
 
+from tfa_lightning.core.commands import commands_for_task
+from tfa_lightning.core.seeds import is_eval_seed
 from tfa_lightning.report.gorilla import gorilla_figure, pick_steps
 from tfa_lightning.rollout.evaluate import evaluate, make_jobs, resolve_commands
 from tfa_lightning.rollout.policies import RandomPolicy, check_spec
-from tfa_lightning.sim.commands import commands_for_task
-from tfa_lightning.sim.seeds import is_eval_seed
 
 torch.set_num_threads(1)
 SIM = {"image_size": 32}
@@ -82,8 +82,8 @@ def test_gorilla_figure_needs_reconstructions(tmp_path):
 def test_callback_logs_success_writes_media_and_checkpoint_keeps_best(tmp_path):
     import lightning.pytorch as pl
     from lightning.pytorch.callbacks import ModelCheckpoint
-    from torch.utils.data import DataLoader
     from test_eval import DATA_INFO, _model, _windows
+    from torch.utils.data import DataLoader
 
     from tfa_lightning.lit.policy import LitPolicy
     from tfa_lightning.rollout.callback import RolloutCallback

@@ -8,8 +8,8 @@ import math
 
 import pytest
 
+from tfa_lightning.core.commands import commands_for_task
 from tfa_lightning.report import tables
-from tfa_lightning.sim.commands import commands_for_task
 
 
 def _wilson_by_hand(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:

@@ -11,16 +11,16 @@ import numpy as np
 import pytest
 import torch
 
-from tfa_lightning.data.datamodule import EpisodeDataModule
+from tfa_lightning.core.commands import COMMANDS, CONTENT_INDEX, VOCAB, parse_command
 from tfa_lightning.data.episode import read_episode
 from tfa_lightning.data.manifest import read_manifest
-from tfa_lightning.data.mask_cache import build_mask_cache, masks_key
+from tfa_lightning.lit.datamodule import EpisodeDataModule
+from tfa_lightning.lit.mask_cache import build_mask_cache, masks_key
 from tfa_lightning.lit.teacher import LitTeacher, load_teacher
+from tfa_lightning.models.attention_metrics import attention_on_target, uniform_on_target, word_retrieval
 from tfa_lightning.models.backbones import RegionBackbone, VGG19Backbone, vgg19_features
 from tfa_lightning.models.mask import apply_mask, teacher_mask
 from tfa_lightning.models.teacher import build_teacher
-from tfa_lightning.report.attention import attention_on_target, uniform_on_target, word_retrieval
-from tfa_lightning.sim.commands import COMMANDS, VOCAB, parse_command
 
 # The default model config at test size (conf/model/teacher.yaml's keys).
 # The extra loss terms are off here: on 4 training episodes they keep the attention from
@@ -98,9 +98,9 @@ def test_attention_on_target_and_word_retrieval_measure_what_they_say():
     box, qr = parse_command("push the blue box from left to right"), parse_command("push_black_and_white_qr_box")
     bow = torch.from_numpy(np.stack([box.bag_of_words(), qr.bag_of_words()]))
     logits = bow * 5 - 2  # every command word scores above every other word
-    assert word_retrieval(logits, bow).tolist() == [True, True]
+    assert word_retrieval(logits, bow, CONTENT_INDEX).tolist() == [True, True]
     logits[0, VOCAB.index("blue")] = -5.0  # "blue" falls below red/white/... : out of the top 4
-    assert word_retrieval(logits, bow).tolist() == [False, True]
+    assert word_retrieval(logits, bow, CONTENT_INDEX).tolist() == [False, True]
 
 
 def test_vgg19_builds_from_a_torchvision_state_dict_and_refuses_without_one(tmp_path):
@@ -253,7 +253,7 @@ def test_mask_cache_is_built_once_reused_and_invalidated_when_the_teacher_change
 
 
 def test_per_object_report_covers_the_validation_targets(trained, push_dataset):
-    from tfa_lightning.data.datamodule import val_episodes
+    from tfa_lightning.data.datasets import val_episodes
     from tfa_lightning.report.attention import per_object
 
     ckpt, *_ = trained

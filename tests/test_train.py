@@ -10,7 +10,6 @@ from pathlib import Path
 
 import pytest
 import torch
-
 from conftest import REPO
 
 TINY = ["scale=tiny", "final_eval.episodes=1", "final_eval.baseline_episodes=1", "final_eval.workers=1",

@@ -7,7 +7,7 @@ import warnings
 import numpy as np
 import pytest
 
-from tfa_lightning.sim.commands import COMMANDS, SCENE_OBJECTS, commands_for_task
+from tfa_lightning.core.commands import COMMANDS, SCENE_OBJECTS, commands_for_task
 from tfa_lightning.sim.world import PUSH_CLEAR_AHEAD, TabletopWorld
 
 

@@ -1,4 +1,4 @@
-# The episode dataset (tfa_lightning.data.datamodule.EpisodeDataModule) and how train.py collects it when missing.
+# The episode dataset (tfa_lightning.lit.datamodule.EpisodeDataModule) and how train.py collects it when missing.
 # One dataset per task and scale, shared by all runs: ${data_root}/<task>_<scale>.
 root: ${data_root}/${task.name}_${scale.name}
 batch_size: ${scale.batch_size}

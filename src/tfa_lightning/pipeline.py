@@ -11,11 +11,25 @@ import hashlib
 import json
 import logging
 import os
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import lightning.pytorch as L
 import torch
+from hydra.core.hydra_config import HydraConfig
+from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
+
+from tfa_lightning.core.commands import Command, commands_for_task, parse_command
+from tfa_lightning.data.manifest import write_json_atomic
+from tfa_lightning.lit.datamodule import EpisodeDataModule
+from tfa_lightning.lit.mask_cache import build_mask_cache
+from tfa_lightning.lit.policy import LitPolicy
+from tfa_lightning.lit.teacher import LitTeacher
+from tfa_lightning.report import tables
+from tfa_lightning.rollout.collect import collect_dataset
+from tfa_lightning.rollout.protocol import overall_rate, run_protocols
 
 log = logging.getLogger(__name__)
 
@@ -32,8 +46,6 @@ def config_hash(*parts: Any) -> str:
 
 def task_commands(cfg: DictConfig):
     """The commands this run trains and evaluates on (``task.commands`` may narrow them)."""
-    from tfa_lightning.sim.commands import commands_for_task, parse_command
-
     chosen = cfg.task.get("commands")
     if not chosen:
         return commands_for_task(cfg.task.name)
@@ -53,8 +65,6 @@ def ensure_dataset(cfg: DictConfig) -> Path:
     ``collect_dataset`` is idempotent (a complete dataset costs a check per episode) and is what
     refuses a dataset made with other settings, so it is called every time.
     """
-    from tfa_lightning.data.collect import collect_dataset
-
     root = Path(cfg.data.root)
     collect_dataset(
         out=root,
@@ -103,11 +113,6 @@ def ensure_teacher(cfg: DictConfig, root: Path) -> Path:
 
 def fit_teacher(cfg: DictConfig, tcfg: DictConfig, root: Path, path: Path, loggers: list | None = None) -> Path:
     """Train the attention teacher on the frames of ``root`` and save it atomically at ``path``."""
-    import lightning.pytorch as L
-
-    from tfa_lightning.data.datamodule import EpisodeDataModule
-    from tfa_lightning.lit.teacher import LitTeacher
-
     dm = EpisodeDataModule(
         root,
         mode="frames",
@@ -183,25 +188,15 @@ def resolve_resume(cfg: DictConfig, out_dir: Path) -> str | None:
 
 
 def instantiate_loggers(cfg: DictConfig) -> list:
-    from hydra.utils import instantiate
-
     return [instantiate(v) for v in (cfg.get("logger") or {}).values() if v is not None and "_target_" in v]
 
 
 def instantiate_callbacks(cfg: DictConfig) -> list:
-    from hydra.utils import instantiate
-
     return [instantiate(v) for v in (cfg.get("callbacks") or {}).values() if v is not None and "_target_" in v]
 
 
 def train(cfg: DictConfig) -> dict[str, Any]:
     """The whole job for one config; returns the summary also written to ``summary.json``."""
-    import lightning.pytorch as L
-    from hydra.core.hydra_config import HydraConfig
-    from hydra.utils import instantiate
-
-    from tfa_lightning.data.datamodule import EpisodeDataModule
-
     torch.set_num_threads(int(cfg.torch_threads))
     out_dir = Path(HydraConfig.get().runtime.output_dir)
     commands = task_commands(cfg)  # bad words in task.commands fail here, before any work
@@ -222,13 +217,9 @@ def train(cfg: DictConfig) -> dict[str, Any]:
 
     mask_dir = None
     if cfg.model.get("needs_teacher"):
-        from tfa_lightning.data.mask_cache import build_mask_cache
-
         teacher = ensure_teacher(cfg, root)
         mask_dir = build_mask_cache(teacher, root)
         summary.update(teacher_ckpt=str(teacher), mask_dir=str(mask_dir))
-
-    from tfa_lightning.lit.policy import LitPolicy
 
     dm = EpisodeDataModule(
         root,
@@ -254,11 +245,39 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     summary.update(best_ckpt=str(best) if best else None, epochs=trainer.current_epoch)
 
     if cfg.final_eval.enabled and best is not None and not trainer.fast_dev_run:
-        from tfa_lightning.rollout.final import final_evaluation
-
         summary["evaluation"] = final_evaluation(cfg, best, commands, out_dir, epochs=trainer.current_epoch)
     _write_summary(out_dir, summary)
     return summary
+
+
+def final_evaluation(cfg: DictConfig, ckpt: Path, commands: Sequence[Command], out_dir: Path,
+                     epochs: int) -> dict[str, Any]:
+    """Benign rollouts of ``ckpt`` and of the two baselines; writes ``out_dir/eval/epoch_NNN``
+    (a run resumed for more epochs gets a folder of its own: results are never overwritten)."""
+    fe = cfg.final_eval
+    sim = OmegaConf.to_container(cfg.sim, resolve=True)
+    root = out_dir / "eval" / f"epoch_{epochs:03d}"
+    runs = [("policy", {"kind": "checkpoint", "path": str(ckpt), "sample": None}, str(cfg.model.name), int(fe.episodes))]
+    if int(fe.baseline_episodes) > 0:
+        runs += [("expert", {"kind": "expert"}, "expert", int(fe.baseline_episodes)),
+                 ("random", {"kind": "random", "mode": "uniform"}, "random", int(fe.baseline_episodes))]
+    payloads = {}
+    for folder, spec, method, episodes in runs:
+        meta = {"method": method, "task": cfg.task.name, "ckpt": str(ckpt) if folder == "policy" else None}
+        payloads[folder] = run_protocols(spec, meta, commands, sim, {"benign": None}, root / folder,
+                                         episodes=episodes, start_seed=int(fe.start_seed),
+                                         workers=int(fe.workers), n_videos=2 if folder == "policy" else 0)
+    rows = tables.combine([root / folder / "results.json" for folder, *_ in runs])
+    table = tables.markdown(rows)
+    (root / "table.md").write_text(table)
+    tables.write_csv(rows, root / "table.csv")
+    print(table, end="")
+    return {
+        "success": overall_rate(payloads["policy"]),
+        "results": str(root / "policy" / "results.json"),
+        "table": str(root / "table.md"),
+        **{f"{k}_success": overall_rate(v) for k, v in payloads.items() if k != "policy"},
+    }
 
 
 def _best_checkpoint(trainer, out_dir: Path) -> Path | None:
@@ -276,6 +295,4 @@ def _best_checkpoint(trainer, out_dir: Path) -> Path | None:
 
 
 def _write_summary(out_dir: Path, summary: dict) -> None:
-    from tfa_lightning.data.manifest import write_json_atomic
-
     write_json_atomic(out_dir / "summary.json", summary)

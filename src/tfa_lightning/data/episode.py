@@ -28,7 +28,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from tfa_lightning.sim.commands import Command, parse_command
+from tfa_lightning.core.commands import Command, parse_command
 
 FORMAT_VERSION = 1
 STATE_DIM = 8

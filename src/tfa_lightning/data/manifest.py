@@ -15,8 +15,8 @@ import os
 from pathlib import Path
 from typing import Any
 
+from tfa_lightning.core.commands import COLOUR_CLASSES, COMMANDS, OBJECT_CLASSES, VOCAB, Command
 from tfa_lightning.data.episode import FORMAT_VERSION
-from tfa_lightning.sim.commands import COLOUR_CLASSES, COMMANDS, OBJECT_CLASSES, VOCAB, Command
 
 MANIFEST = "manifest.json"
 VAL_FRACTION = 0.1

@@ -13,9 +13,10 @@ import argparse
 import math
 from pathlib import Path
 
-import cv2
 import numpy as np
 
+from tfa_lightning.core.figures import save_figure
+from tfa_lightning.core.video import write_video
 from tfa_lightning.data.episode import Episode, read_episode
 
 VIDEO_SIZE = 256  # a multiple of 16, so ffmpeg keeps it as is
@@ -38,18 +39,11 @@ def contact_sheet(episode: Episode, path: Path, n_frames: int = 12, columns: int
     m = episode.meta
     fig.suptitle(f"{m['command']}  (seed {m['seed']}, {episode.length} steps, "
                  f"{'success' if m['success'] else 'failure'})", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def video(episode: Episode, path: Path, fps: int = 10) -> Path:
-    import imageio.v2 as imageio
-
-    frames = [cv2.resize(f, (VIDEO_SIZE, VIDEO_SIZE), interpolation=cv2.INTER_NEAREST) for f in episode.frames]
-    imageio.mimwrite(path, frames, fps=fps, codec="libx264", quality=8)
-    return path
+    return write_video(episode.frames, path, fps=fps, size=VIDEO_SIZE)
 
 
 def main(argv: list[str] | None = None) -> tuple[Path, Path]:

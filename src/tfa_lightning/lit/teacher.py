@@ -8,7 +8,7 @@ loss alone) leave looking at the named object as the only way to a low loss:
 - ``absent_weight``: each frame is also asked for every command of the dataset whose
   object is not in its scene (episode meta: scene-level labels, never pixels); those
   commands' object and colour words must then stay silent
-  (:func:`tfa_lightning.sim.commands.absent_target`). A code that names the words from
+  (:func:`tfa_lightning.core.commands.absent_target`). A code that names the words from
   the arm names them in these scenes too, and pays.
 - ``entropy_weight``: a penalty on the entropy of p. A peaked attention cannot spell
   the words with a mixture of unrelated regions (the second kind of code seen).
@@ -29,16 +29,11 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
+from tfa_lightning.core.commands import CONTENT_INDEX, VOCAB
+from tfa_lightning.lit.teacher_figure import plot_attention_examples, top_words
+from tfa_lightning.models.attention_metrics import attention_on_target, uniform_on_target, word_retrieval
 from tfa_lightning.models.mask import apply_mask, teacher_mask
 from tfa_lightning.models.teacher import TeacherOutput, build_teacher
-from tfa_lightning.report.attention import (
-    attention_on_target,
-    plot_attention_examples,
-    top_words,
-    uniform_on_target,
-    word_retrieval,
-)
-from tfa_lightning.sim.commands import VOCAB
 
 N_EXAMPLES = 8  # frames shown in the validation figure, from distinct episodes
 
@@ -101,7 +96,7 @@ class LitTeacher(L.LightningModule):
                  prog_bar=True)
         self._accumulate("val/attention_on_target", attention_on_target(out.p, out.grid, batch["target_mask"]))
         self._accumulate("val/attention_uniform", uniform_on_target(batch["target_mask"]))
-        self._accumulate("val/word_retrieval", word_retrieval(out.word_logits, batch["bow"]).float())
+        self._accumulate("val/word_retrieval", word_retrieval(out.word_logits, batch["bow"], CONTENT_INDEX).float())
         self._keep_examples(batch)
 
     def _accumulate(self, name: str, values: Tensor) -> None:

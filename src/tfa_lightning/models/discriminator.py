@@ -3,7 +3,7 @@
 Strided 4x4 convolutions (widths w, 2w, 4w, 8w, with ``res_blocks`` residual
 blocks after each of the two deep stages) are shared by full and masked inputs; each kind of input has
 its own final linear head giving object logits (|s| + 1) and colour logits
-(|c| + 1), the last index being the fake class (``tfa_lightning.sim.commands``).
+(|c| + 1), the last index being the fake class (``tfa_lightning.core.commands``).
 The last conv features f_D feed the feature-matching loss L_fea. The first
 layer has no normalisation (DCGAN practice: the input statistics stay visible).
 """

@@ -22,7 +22,8 @@ from torch import Tensor, nn
 from torch.nn.utils.rnn import pack_padded_sequence
 
 from tfa_lightning.models.backbones import build_backbone
-from tfa_lightning.sim.commands import PAD
+
+PAD = 0  # token id 0 pads a command (the token contract of core.commands, which models do not import)
 
 
 @dataclass

@@ -4,8 +4,7 @@ With the generator reconnected at test time, x' (the full-frame reconstruction)
 and m' (the masked one) show what the primary latent z holds: for a TFA policy
 the hands and the gorilla of a visual disturbance vanish from both while the
 target object stays. :func:`image_rows` draws any such rows of images (the
-training callback's x, x', m, m' grid uses it too); :func:`write_video` keeps
-an episode as mp4.
+training callback's x, x', m, m' grid uses it too).
 """
 
 from __future__ import annotations
@@ -15,8 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tfa_lightning.rollout.runner import EpisodeResult
-from tfa_lightning.report.figures import save_figure
+from tfa_lightning.core.figures import save_figure
 
 DISTURBANCE_LABEL = 255  # segmentation label of disturbance bodies (hands, gorilla)
 
@@ -65,8 +63,9 @@ def pick_steps(length: int, n_columns: int, first_disturbance: int | None) -> np
     return np.unique(np.linspace(start, length - 1, num=min(n_columns, length - start)).round().astype(int))
 
 
-def gorilla_figure(result: EpisodeResult, path: str | Path, n_columns: int = 8) -> Path:
-    """Fig. 5 for one episode kept with frames and reconstructions (``evaluate(keep_reconstructions=...)``)."""
+def gorilla_figure(result, path: str | Path, n_columns: int = 8) -> Path:
+    """Fig. 5 for one episode kept with frames and reconstructions (a ``rollout.runner.EpisodeResult`` of
+    ``evaluate(keep_reconstructions=...)``: ``frames``, ``segs``, ``reconstructions``, ``disturbances``)."""
     if result.frames is None or result.reconstructions is None:
         raise ValueError(
             f"episode seed {result.seed} was run without frames or reconstructions; "
@@ -87,14 +86,3 @@ def gorilla_figure(result: EpisodeResult, path: str | Path, n_columns: int = 8) 
         highlight=in_view,
         title=f"{result.command} (seed {result.seed}; disturbance: {kinds}; red = in view)",
     )
-
-
-def write_video(frames: np.ndarray, path: str | Path, fps: int = 10) -> Path:
-    """An mp4 of uint8 [T, H, W, 3] frames at the control rate (10 Hz)."""
-    import imageio.v2 as imageio
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    # macro_block_size=1: keep small frames (32 x 32, 64 x 64) at their size instead of padding them.
-    imageio.mimsave(path, list(frames), fps=fps, macro_block_size=1)
-    return path

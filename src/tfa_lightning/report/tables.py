@@ -25,7 +25,7 @@ from typing import Any
 
 from scipy.stats import binomtest
 
-from tfa_lightning.sim.commands import COMMANDS, TASKS, parse_command
+from tfa_lightning.core.commands import COMMANDS, TASKS, parse_command
 
 FORMAT_VERSION = 1
 FAILURE_PHASES = ("never_reached", "not_done", "not_home", "wrong_object")

@@ -20,8 +20,10 @@ import torch
 from lightning.pytorch.loggers import WandbLogger
 from lightning.pytorch.utilities.seed import isolate_rng
 
+from tfa_lightning.core.video import write_video
 from tfa_lightning.report import tables
-from tfa_lightning.report.gorilla import image_rows, write_video
+from tfa_lightning.report.gorilla import image_rows
+from tfa_lightning.rollout.agent import agent_spec
 from tfa_lightning.rollout.evaluate import evaluate, resolve_commands
 
 
@@ -83,8 +85,6 @@ class RolloutCallback(L.Callback):
         return metrics
 
     def _evaluate(self, trainer: L.Trainer, pl_module: L.LightningModule) -> dict[str, float]:
-        from tfa_lightning.lit.policy import agent_spec
-
         results = evaluate(
             {"kind": "agent_spec", "spec": agent_spec(pl_module)},
             self.commands,

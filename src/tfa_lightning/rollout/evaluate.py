@@ -19,10 +19,11 @@ from typing import Any
 import numpy as np
 import torch
 
+from tfa_lightning.core.commands import COMMANDS, Command, commands_for_task, parse_command
+from tfa_lightning.core.seeds import eval_seed
 from tfa_lightning.rollout.policies import build_policy, check_spec
 from tfa_lightning.rollout.runner import EpisodeResult, run_episode
-from tfa_lightning.sim.commands import COMMANDS, Command, commands_for_task, parse_command
-from tfa_lightning.sim.seeds import eval_seed
+from tfa_lightning.sim.env import TabletopEnv
 
 
 @dataclass(frozen=True)
@@ -88,8 +89,6 @@ class _Worker:
 
     def __call__(self, job: Job) -> EpisodeResult:
         if self.env is None:
-            from tfa_lightning.sim.env import TabletopEnv
-
             spec, sim, disturbance, max_steps = self.args
             kwargs = {} if max_steps is None else {"max_steps": max_steps}
             self.env = TabletopEnv(sim=dict(sim), disturbance=None if disturbance is None else dict(disturbance), **kwargs)

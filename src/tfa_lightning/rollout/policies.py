@@ -21,7 +21,10 @@ from typing import Any
 import numpy as np
 import torch
 
-from tfa_lightning.sim.commands import Command
+from tfa_lightning.core.commands import Command
+from tfa_lightning.lit.policy import LitPolicy
+from tfa_lightning.rollout.agent import PolicyAgent, agent_from_spec
+from tfa_lightning.sim.expert import ScriptedExpert
 
 POLICY_KINDS = ("expert", "random", "checkpoint", "agent_spec")
 POLICY_MODELS = ("just_encoder", "vae", "wo_tfa", "tfa")  # Table 1's rows, conf/model/*.yaml
@@ -71,9 +74,7 @@ def random_policy(env, mode: str = "uniform", seed: int = 0) -> RandomPolicy:
     return RandomPolicy(space.low, space.high, lambda: world.home_state, mode=mode, seed=seed)
 
 
-def expert_policy(env):
-    from tfa_lightning.sim.expert import ScriptedExpert
-
+def expert_policy(env) -> ScriptedExpert:
     return ScriptedExpert(env)
 
 
@@ -105,8 +106,6 @@ def read_policy_checkpoint(path: str | Path) -> dict[str, Any]:
 
 def load_policy_checkpoint(path: str | Path):
     """The LitPolicy saved in ``path``, rebuilt from its own hyper-parameters (eval mode)."""
-    from tfa_lightning.lit.policy import LitPolicy
-
     ckpt = read_policy_checkpoint(path)
     hparams = ckpt["hyper_parameters"]
     module = LitPolicy(model=hparams["model"], data_info=hparams["data_info"])
@@ -131,8 +130,6 @@ def build_policy(spec: dict[str, Any], env):
         return expert_policy(env)
     if kind == "random":
         return random_policy(env, mode=spec.get("mode", "uniform"))
-    from tfa_lightning.lit.policy import PolicyAgent, agent_from_spec
-
     if kind == "checkpoint":
         return PolicyAgent(load_policy_checkpoint(spec["path"]), sample=spec.get("sample"))
     if kind == "agent_spec":

@@ -12,10 +12,11 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from tfa_lightning.core.commands import Command
+from tfa_lightning.core.video import write_video
 from tfa_lightning.report import tables
-from tfa_lightning.report.gorilla import gorilla_figure, write_video
+from tfa_lightning.report.gorilla import gorilla_figure
 from tfa_lightning.rollout.evaluate import evaluate
-from tfa_lightning.sim.commands import Command
 
 GENERATOR_MODELS = ("vae", "wo_tfa", "tfa")  # models whose generator gives x', m' (the gorilla figure)
 

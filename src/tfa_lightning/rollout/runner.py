@@ -13,7 +13,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from tfa_lightning.sim.commands import Command
+from tfa_lightning.core.commands import Command
 
 
 class Policy(Protocol):

@@ -47,7 +47,7 @@ class Camera:
         loader = pkgutil.get_loader("eglRenderer")
         plugin = self.bc.loadPlugin(loader.get_filename(), "_eglRendererPlugin") if loader else -1
         if plugin < 0:
-            warnings.warn("sim.renderer=egl: the EGL plugin is not available here; falling back to TinyRenderer")
+            warnings.warn("sim.renderer=egl: the EGL plugin is not available here; falling back to TinyRenderer", stacklevel=2)
             return
         self._plugin = plugin
         self.renderer = "egl"

@@ -13,7 +13,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from tfa_lightning.sim.commands import COMMANDS, Command, parse_command
+from tfa_lightning.core.commands import COMMANDS, Command, parse_command
 from tfa_lightning.sim.disturbances import Disturbances
 from tfa_lightning.sim.world import TabletopWorld
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
-from tfa_lightning.sim.commands import Command
+from tfa_lightning.core.commands import Command
 from tfa_lightning.sim.robot import HOME_JOINTS
 from tfa_lightning.sim.world import TABLE_Z, TabletopWorld
 

@@ -21,8 +21,8 @@ import pybullet as p
 import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
 
+from tfa_lightning.core.commands import SCENE_OBJECTS, Command
 from tfa_lightning.sim.camera import Camera
-from tfa_lightning.sim.commands import SCENE_OBJECTS, Command
 from tfa_lightning.sim.objects import SPECS, ObjectSpec, make_object
 from tfa_lightning.sim.robot import FINGER_JOINTS, Panda
 

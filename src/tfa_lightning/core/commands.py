@@ -103,6 +103,13 @@ class Command:
 
 COMMANDS: tuple[Command, ...] = tuple(Command(t, c, o) for t, c, o in _TABLE1)
 
+# Object and colour words, in VOCAB order, and their indices: the words that say where to look
+# (the attention metrics' word retrieval leaves out words every command shares).
+CONTENT_WORDS: tuple[str, ...] = tuple(
+    w for w in VOCAB if any(w in words(c.object) + words(c.colour) for c in COMMANDS)
+)
+CONTENT_INDEX: tuple[int, ...] = tuple(WORD_INDEX[w] for w in CONTENT_WORDS)
+
 
 def commands_for_task(task: str) -> tuple[Command, ...]:
     """Commands of ``pick``, ``push`` or ``all``."""

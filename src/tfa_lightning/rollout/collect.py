@@ -25,12 +25,30 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Any
 
-from tfa_lightning.data.episode import (FORMAT_VERSION, TMP_PREFIX, EpisodeError, episode_index, episode_name, validate_episode,
-                                        write_episode)
-from tfa_lightning.data.manifest import (MANIFEST, ManifestError, build_manifest, read_manifest,
-                                         settings_hash, write_json_atomic)
-from tfa_lightning.sim.commands import COMMANDS, Command, commands_for_task
-from tfa_lightning.sim.seeds import SEEDS_PER_COMMAND, train_seed
+import cv2
+
+from tfa_lightning.core.commands import COMMANDS, Command, commands_for_task
+from tfa_lightning.core.seeds import SEEDS_PER_COMMAND, train_seed
+from tfa_lightning.data.episode import (
+    FORMAT_VERSION,
+    TMP_PREFIX,
+    EpisodeError,
+    episode_index,
+    episode_name,
+    validate_episode,
+    write_episode,
+)
+from tfa_lightning.data.manifest import (
+    MANIFEST,
+    ManifestError,
+    build_manifest,
+    read_manifest,
+    settings_hash,
+    write_json_atomic,
+)
+from tfa_lightning.rollout.runner import run_episode
+from tfa_lightning.sim.env import TabletopEnv
+from tfa_lightning.sim.expert import ScriptedExpert
 
 SUMMARY = "collect_summary.json"
 LOCK = ".collect.lock"
@@ -52,11 +70,6 @@ _WORKER: dict[str, Any] = {}
 
 
 def _init_worker(sim: dict[str, Any], out: str, seed: int) -> None:
-    import cv2
-
-    from tfa_lightning.sim.env import TabletopEnv
-    from tfa_lightning.sim.expert import ScriptedExpert
-
     cv2.setNumThreads(1)  # one core per worker; W workers use W cores
     env = TabletopEnv(sim=sim, disturbance=None)
     _WORKER.update(env=env, expert=ScriptedExpert(env), out=Path(out), seed=seed)
@@ -75,8 +88,6 @@ def _scene_meta(env) -> dict[str, Any]:
 
 def _run_chunk(jobs: list[Job]) -> list[dict[str, Any]]:
     """Run the expert on each job; save the successes; return one record per job."""
-    from tfa_lightning.rollout.runner import run_episode
-
     env, expert, out, base = _WORKER["env"], _WORKER["expert"], _WORKER["out"], _WORKER["seed"]
     records = []
     for ci, attempt in jobs:

@@ -20,6 +20,7 @@ import torch
 
 from tfa_lightning.data.episode import read_episode, read_png
 from tfa_lightning.data.manifest import read_manifest, write_json_atomic
+from tfa_lightning.lit.teacher import load_teacher
 
 COMPLETE = "complete.json"
 
@@ -56,8 +57,6 @@ def build_mask_cache(teacher_ckpt: str | Path, dataset_root: str | Path, batch_s
 
     ``mask`` overrides the checkpoint's mask settings (model.mask) for this cache.
     """
-    from tfa_lightning.lit.teacher import load_teacher  # lightning only when masks are built
-
     root = Path(dataset_root)
     manifest = read_manifest(root)
     names = sorted(manifest["split"]["train"] + manifest["split"]["val"])

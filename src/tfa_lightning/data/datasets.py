@@ -1,4 +1,4 @@
-"""The episode DataModule: frame samples for the teacher, windows for the policy.
+"""Torch datasets over episode folders: frame samples for the teacher, windows for the policy.
 
 Batches follow docs/ARCHITECTURE.md ("Batches"). Only the small per-step
 vectors (states, actions) of every episode are held in memory; PNGs are
@@ -16,20 +16,19 @@ Frames (teacher): every ``subsample``-th frame of every episode.
 from __future__ import annotations
 
 import re
-from collections.abc import Iterator
 from collections import OrderedDict
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-import lightning as L
 import numpy as np
 import torch
-from torch.utils.data import DataLoader, Dataset
+from torch.utils.data import Dataset
 
+from tfa_lightning.core.commands import Command, absent_target, parse_command, scene_object
+from tfa_lightning.core.images import uint8_to_unit
 from tfa_lightning.data.episode import Episode, EpisodeError, read_episode, read_png
 from tfa_lightning.data.manifest import MANIFEST, ManifestError, read_manifest
-from tfa_lightning.sim.commands import (COLOUR_CLASSES, OBJECT_CLASSES, VOCAB, Command, absent_target,
-                                       parse_command, scene_object)
 
 MASK_LRU = 16  # mask files kept mapped per worker
 STD_FLOOR = 1e-3  # a joint that never moves (e.g. the gripper in push) must not blow up when normalised
@@ -46,7 +45,7 @@ def collect_command(root: Path | str, episodes_per_command: int | None = None, s
     return f"python collect.py task={task} scale={scale}{n} seed={seed} workers={workers} out={root}"
 
 
-def _open_manifest(root: Path, hint: str) -> dict[str, Any]:
+def open_manifest(root: Path, hint: str) -> dict[str, Any]:
     if not (root / MANIFEST).exists():
         raise FileNotFoundError(f"no dataset at {root} (missing {MANIFEST}); make it with:\n  {hint}")
     try:
@@ -58,7 +57,7 @@ def _open_manifest(root: Path, hint: str) -> dict[str, Any]:
 def episode_paths(root: Path | str, split: str = "val", commands: list[str] | None = None) -> list[Path]:
     """Episode folders of ``split`` ("train", "val" or "all") as the manifest lists them."""
     root = Path(root)
-    manifest = _open_manifest(root, collect_command(root))
+    manifest = open_manifest(root, collect_command(root))
     if split not in ("train", "val", "all"):
         raise ValueError(f"split={split!r}: use train, val or all")
     names = manifest["split"]["train"] + manifest["split"]["val"] if split == "all" else manifest["split"][split]
@@ -81,7 +80,7 @@ def val_episodes(root: Path | str, images: bool = True) -> Iterator[Episode]:
     return iter_episodes(root, "val", images)
 
 
-class _Store:
+class EpisodeStore:
     """The episodes of one split: meta, states and actions in memory, images decoded on demand."""
 
     def __init__(self, paths: list[Path], in_memory: bool, mask_dir: Path | None) -> None:
@@ -133,18 +132,6 @@ def _open_masks(path: Path, T: int, size: tuple[int, int]) -> np.ndarray:
     return masks
 
 
-def _to_chw(frames: np.ndarray) -> np.ndarray:
-    """uint8 [..., H, W, 3] -> float32 [..., 3, H, W] in [-1, 1].
-
-    In numpy, not torch: torch's intra-op threads in the main process (0 workers)
-    made this 8x slower on a busy 2-core machine.
-    """
-    x = np.moveaxis(frames, -1, -3).astype(np.float32)
-    x *= 1 / 127.5
-    x -= 1.0
-    return x
-
-
 def _command_keys(c: Command) -> dict[str, torch.Tensor]:
     return {"tokens": torch.from_numpy(c.tokens()), "bow": torch.from_numpy(c.bag_of_words()),
             "object": torch.tensor(c.object_id), "colour": torch.tensor(c.colour_id)}
@@ -156,11 +143,11 @@ class FrameDataset(Dataset):
     Each item also carries every command of the dataset as an *absent* query
     (``neg_tokens`` [N, L], ``neg_target`` and ``neg_weight`` [N, |V|], N = the
     dataset's commands): the word target of
-    :func:`~tfa_lightning.sim.commands.absent_target` where the command's object
+    :func:`~tfa_lightning.core.commands.absent_target` where the command's object
     is not in this episode's scene (its meta), weight 0 where it is.
     """
 
-    def __init__(self, store: _Store, subsample: int) -> None:
+    def __init__(self, store: EpisodeStore, subsample: int) -> None:
         self.store = store
         self.items = [(i, t) for i, e in enumerate(store.episodes) for t in range(0, e.length, subsample)]
         queries = sorted(set(store.commands), key=lambda c: c.sentence)
@@ -181,7 +168,7 @@ class FrameDataset(Dataset):
     def __getitem__(self, idx: int) -> dict[str, torch.Tensor]:
         i, t = self.items[idx]
         target, weight = self.absent[i]
-        return {"frame": torch.from_numpy(_to_chw(self.store.frame(i, t))), **_command_keys(self.store.commands[i]),
+        return {"frame": torch.from_numpy(uint8_to_unit(self.store.frame(i, t))), **_command_keys(self.store.commands[i]),
                 "target_mask": torch.from_numpy(self.store.seg(i, t) == 2),
                 "episode": torch.tensor(self.store.episodes[i].index), "step": torch.tensor(t),
                 "neg_tokens": self.neg_tokens, "neg_target": target, "neg_weight": weight}
@@ -206,7 +193,7 @@ def window_starts(T: int, window: int, subsample: int, stride: int | None = None
 class WindowDataset(Dataset):
     """Window samples for the policy: ``window`` subsampled consecutive steps of one episode."""
 
-    def __init__(self, store: _Store, window: int, subsample: int, mean: np.ndarray, std: np.ndarray,
+    def __init__(self, store: EpisodeStore, window: int, subsample: int, mean: np.ndarray, std: np.ndarray,
                  target_offset: int = 1, stride: int | None = None) -> None:
         self.store, self.window, self.subsample = store, window, subsample
         self.target_offset = target_offset
@@ -229,7 +216,7 @@ class WindowDataset(Dataset):
         i, start = self.items[idx]
         e = self.store.episodes[i]
         steps = start + self.subsample * np.arange(self.window)
-        frames = _to_chw(np.stack([self.store.frame(i, int(t)) for t in steps]))
+        frames = uint8_to_unit(np.stack([self.store.frame(i, int(t)) for t in steps]))
         sample = {"frames": torch.from_numpy(frames), **_command_keys(self.store.commands[i]),
                   "states": torch.from_numpy((e.states[steps] - self.mean) / self.std),
                   "targets": torch.from_numpy((e.actions[self.target_steps(steps, e.length)] - self.mean) / self.std),
@@ -244,97 +231,3 @@ def joint_stats(episodes: list[Episode]) -> tuple[np.ndarray, np.ndarray]:
     """Mean and std of the 8 joint values over the states and actions of ``episodes`` (the train split)."""
     values = np.concatenate([np.concatenate([e.states, e.actions]) for e in episodes]).astype(np.float64)
     return values.mean(0), np.maximum(values.std(0), STD_FLOOR)
-
-
-class EpisodeDataModule(L.LightningDataModule):
-    """Frames (``mode="frames"``, teacher) or windows (``mode="windows"``, policy) of an episode dataset.
-
-    ``mask_dir``: a mask cache folder (``DIR/masks/<teacher_key>``) holding
-    ``episode_xxx.npy``; windows then carry ``masks`` = frames * mask.
-    ``commands``: restrict to these commands (sentences or names).
-    ``episodes_per_command``, ``collect_seed``, ``collect_workers`` only shape the
-    collect.py command suggested when the dataset is missing (they mirror conf/data).
-    """
-
-    def __init__(self, root: str | Path, mode: str = "frames", batch_size: int = 16, window: int = 16,
-                 subsample: int = 2, num_workers: int = 0, pin_memory: bool = False, in_memory: bool = False,
-                 mask_dir: str | Path | None = None, commands: list[str] | None = None,
-                 episodes_per_command: int | None = None, collect_seed: int = 0, collect_workers: int = 2,
-                 target_offset: int = 1, window_stride: int | None = None) -> None:
-        super().__init__()
-        if mode not in ("frames", "windows"):
-            raise ValueError(f"mode={mode!r}: use 'frames' (teacher) or 'windows' (policy)")
-        for key, v in (("batch_size", batch_size), ("window", window), ("subsample", subsample),
-                       ("target_offset", target_offset), ("window_stride", window_stride or 1)):
-            if int(v) < 1:
-                raise ValueError(f"data.{key}={v!r}: use an int >= 1")
-        self.root = Path(root)
-        self.mode, self.batch_size, self.window, self.subsample = mode, int(batch_size), int(window), int(subsample)
-        self.num_workers, self.pin_memory, self.in_memory = int(num_workers), bool(pin_memory), bool(in_memory)
-        self.target_offset, self.window_stride = int(target_offset), window_stride
-        self.mask_dir = Path(mask_dir) if mask_dir is not None else None
-        self.commands = list(commands) if commands is not None else None
-        self.hint = collect_command(self.root, episodes_per_command, collect_seed, collect_workers)
-        self._info: dict[str, Any] | None = None
-        self.train_set: Dataset | None = None
-        self.val_set: Dataset | None = None
-
-    def setup(self, stage: str | None = None) -> None:
-        if self.train_set is not None:
-            return
-        manifest = _open_manifest(self.root, self.hint)
-        if self.mask_dir is not None and not self.mask_dir.is_dir():
-            raise FileNotFoundError(f"mask cache {self.mask_dir} does not exist: build it with the teacher first")
-        split = manifest["split"]
-        wanted = None if self.commands is None else {parse_command(c).sentence for c in self.commands}
-        if wanted is not None:
-            known = {c["sentence"] for c in manifest["commands"]}
-            if wanted - known:
-                raise ValueError(f"commands {sorted(wanted - known)} are not in the dataset {self.root} "
-                                 f"(it has {sorted(known)})")
-
-        def store(names: list[str]) -> _Store:
-            s = _Store([self.root / n for n in sorted(names)], self.in_memory, self.mask_dir)
-            if wanted is not None:
-                keep = [k for k, c in enumerate(s.commands) if c.sentence in wanted]
-                s.episodes = [s.episodes[k] for k in keep]
-                s.commands = [s.commands[k] for k in keep]
-            return s
-
-        train, val = store(split["train"]), store(split["val"])
-        if not train.episodes:
-            raise ValueError(f"{self.root}: the train split has no episodes{' for ' + str(self.commands) if wanted else ''}")
-        mean, std = joint_stats(train.episodes)
-        if self.mode == "frames":
-            self.train_set, self.val_set = FrameDataset(train, self.subsample), FrameDataset(val, self.subsample)
-        else:
-            self.train_set = WindowDataset(train, self.window, self.subsample, mean, std, self.target_offset,
-                                           self.window_stride)
-            self.val_set = WindowDataset(val, self.window, self.subsample, mean, std, self.target_offset)
-            if len(self.train_set) == 0:
-                longest = max(e.length for e in train.episodes)
-                raise ValueError(f"{self.root}: no episode is long enough for window={self.window} x "
-                                 f"subsample={self.subsample} ({(self.window - 1) * self.subsample + 1} steps; "
-                                 f"the longest has {longest}): use a shorter data.window or data.subsample")
-        self._info = {"vocab_size": len(VOCAB), "n_objects": len(OBJECT_CLASSES), "n_colours": len(COLOUR_CLASSES),
-                      "image_size": int(train.image_size[0]), "target_offset": self.target_offset,
-                      "joint_stats": {"mean": [float(v) for v in mean], "std": [float(v) for v in std]}}
-
-    @property
-    def data_info(self) -> dict[str, Any]:
-        if self._info is None:
-            raise RuntimeError("EpisodeDataModule.data_info is available after setup()")
-        return self._info
-
-    def _loader(self, dataset: Dataset, train: bool) -> DataLoader:
-        return DataLoader(dataset, batch_size=self.batch_size, shuffle=train,
-                          drop_last=train and len(dataset) >= self.batch_size, num_workers=self.num_workers,
-                          pin_memory=self.pin_memory, persistent_workers=self.num_workers > 0)
-
-    def train_dataloader(self) -> DataLoader:
-        self.setup()
-        return self._loader(self.train_set, train=True)
-
-    def val_dataloader(self) -> DataLoader:
-        self.setup()
-        return self._loader(self.val_set, train=False)

@@ -1,4 +1,4 @@
-"""Figure helpers shared by the report modules (matplotlib, Agg backend: no display needed)."""
+"""Figure helpers shared by every layer that draws (matplotlib, Agg backend: no display needed)."""
 
 from __future__ import annotations
 

@@ -1,0 +1,103 @@
+"""A trained LitPolicy behind the rollout interface (``reset(command)``, ``act(frame)``), and the
+plain, picklable spec a rollout worker rebuilds it from."""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Mapping
+from typing import Any
+
+import cv2
+import numpy as np
+import torch
+
+from tfa_lightning.core.commands import Command
+from tfa_lightning.core.images import uint8_to_unit, unit_to_uint8
+from tfa_lightning.lit.policy import LitPolicy
+from tfa_lightning.models.mdn import MDNParams
+from tfa_lightning.models.motor import LSTMState
+
+
+class PolicyAgent:
+    """A trained LitPolicy behind the rollout interface: ``reset(command)``, ``act(frame) -> float32[8]``.
+
+    The module is put in eval mode. With ``context`` = the training window length (the
+    model's ``agent_context``), the motor network re-reads the last ``context`` latents
+    from a zero LSTM state at every step, exactly what it saw in training (windows that
+    start from a zero state); with ``context=None`` the LSTM state is carried from frame
+    to frame for the whole episode. ``reset`` clears either. The
+    action is the mean of the most probable MDN component, or a draw with
+    ``sample=True`` (default: the model's ``sample_actions``), denormalised to
+    joint angles (rad) and gripper opening. With ``keep_reconstructions`` the
+    last (x', m') is kept as uint8 images in ``last_reconstruction`` (m' is
+    None for models without the masked branch). With ``use_state`` models,
+    ``act`` needs ``state=`` (the measured joints, ``info["state"]``).
+    """
+
+    def __init__(self, module: LitPolicy, sample: bool | None = None, keep_reconstructions: bool = False) -> None:
+        self.module = module.eval()
+        self.sample = module.cfg["sample_actions"] if sample is None else bool(sample)
+        self.keep_reconstructions = keep_reconstructions
+        self.needs_state = bool(module.cfg["use_state"])
+        self.device = next(module.parameters()).device
+        self.context = module.cfg.get("agent_context")
+        self.state: LSTMState | None = None
+        self.history: list[tuple[torch.Tensor, torch.Tensor | None]] = []  # (z, joints) of the last frames
+        self.bow: torch.Tensor | None = None
+        self.last_reconstruction: tuple[np.ndarray, np.ndarray | None] | None = None
+
+    def reset(self, command: Command) -> None:
+        self.state = None
+        self.history = []
+        self.last_reconstruction = None
+        self.bow = torch.from_numpy(command.bag_of_words()).to(self.device)[None]
+
+    @torch.no_grad()
+    def act(self, frame: np.ndarray, state: np.ndarray | None = None) -> np.ndarray:
+        if self.bow is None:
+            raise RuntimeError("PolicyAgent.act before reset(command): the command is unknown")
+        if frame.ndim != 3 or frame.shape[2] != 3 or frame.dtype != np.uint8:
+            raise ValueError(f"PolicyAgent.act needs an RGB frame uint8 HxWx3, got {frame.dtype} {frame.shape}")
+        size = self.module.image_size
+        if frame.shape[:2] != (size, size):
+            frame = cv2.resize(frame, (size, size), interpolation=cv2.INTER_AREA)
+        x = uint8_to_unit(torch.from_numpy(frame).to(self.device))[None]
+        m = self.module
+        mu, _ = m.encoder(x, self.bow)
+        joints = None
+        if self.needs_state:
+            if state is None:
+                raise ValueError("this policy was trained with use_state=true: call act(frame, state=info['state'])")
+            joints = m.normalise(torch.as_tensor(state, dtype=torch.float32, device=self.device))[None]
+        if self.context:
+            self.history = [*self.history[-(int(self.context) - 1):], (mu, joints)]
+            z_seq = torch.stack([z for z, _ in self.history], dim=1)
+            j_seq = torch.stack([j for _, j in self.history], dim=1) if joints is not None else None
+            seq, _ = m.motor(z_seq, None, j_seq)
+            params = MDNParams(*(p[:, -1] for p in seq))
+        else:
+            params, self.state = m.motor.step(mu, self.state, joints)
+        action = params.sample() if self.sample else params.mode()
+        if self.keep_reconstructions:
+            if m.generator is None:
+                raise ValueError(f"model {m.cfg['name']} has no generator: it cannot keep reconstructions")
+            x_rec, m_rec = m.generator(mu, self.bow)
+            self.last_reconstruction = (unit_to_uint8(x_rec[0]), None if m_rec is None else unit_to_uint8(m_rec[0]))
+        return m.denormalise(action)[0].cpu().numpy().astype(np.float32)
+
+
+def agent_spec(module: LitPolicy, sample: bool | None = None) -> dict[str, Any]:
+    """Plain hyper-parameters + a CPU state dict: picklable, so a rollout worker can rebuild the agent."""
+    return {
+        "hparams": copy.deepcopy(dict(module.hparams)),
+        "state_dict": {k: v.detach().cpu().clone() for k, v in module.state_dict().items()},
+        "sample": sample,
+    }
+
+
+def agent_from_spec(spec: Mapping[str, Any], keep_reconstructions: bool = False) -> PolicyAgent:
+    """The PolicyAgent that ``agent_spec`` described, on CPU."""
+    module = LitPolicy(**spec["hparams"])
+    module.load_state_dict(spec["state_dict"])
+    return PolicyAgent(module, sample=spec["sample"], keep_reconstructions=keep_reconstructions)
+
