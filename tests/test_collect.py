@@ -47,6 +47,7 @@ def _episodes(root: Path) -> list[str]:
     return sorted(p.name for p in root.glob("episode_*"))
 
 
+@pytest.mark.slow
 def test_reference_dataset_is_complete_and_named_by_command_and_attempt(reference):
     out, summary = reference
     manifest = read_manifest(out)
@@ -65,6 +66,7 @@ def test_reference_dataset_is_complete_and_named_by_command_and_attempt(referenc
         assert (e.segs[0] == 1).any() and (e.segs[0] == 2).any()  # labels kept: robot and target in view
 
 
+@pytest.mark.slow
 def test_killed_collection_resumes_to_the_same_dataset(reference, sim, tmp_path):
     ref, _ = reference
     out = tmp_path / "push"
@@ -132,6 +134,7 @@ def test_fewer_then_more_episodes_reuse_the_folder(reference, sim, tmp_path):
     assert [(out / f).stat().st_mtime_ns for f in (MANIFEST, "collect_summary.json")] == stamp
 
 
+@pytest.mark.slow
 def test_overwrite_replaces_the_dataset(reference, sim, tmp_path):
     out = tmp_path / "push"
     shutil.copytree(reference[0], out)

@@ -46,6 +46,7 @@ def test_missing_dataset_names_the_collect_command(tmp_path):
             in str(e.value))
 
 
+@pytest.mark.slow
 def test_frame_samples_match_the_raw_files(push_dataset):
     dm = EpisodeDataModule(push_dataset, mode="frames", batch_size=4, subsample=2)
     dm.setup()

@@ -43,6 +43,7 @@ def _run(kinds, command, seed, **params):
     return {k: np.array(v) if k in ("target", "state", "seg", "frames") else v for k, v in log.items()}
 
 
+@pytest.mark.slow
 def test_shift_moves_the_target_5_to_15_cm_as_the_gripper_closes():
     log = _run(["shift"], PICK, 3)
     assert [e["kind"] for e in log["events"]] == ["shift"]
@@ -53,6 +54,7 @@ def test_shift_moves_the_target_5_to_15_cm_as_the_gripper_closes():
     assert not log["info"]["success"]  # the expert does not replan: the disturbance mattered
 
 
+@pytest.mark.slow
 def test_take_removes_the_target_from_the_gripper():
     log = _run(["take"], PICK, 4)
     assert [e["kind"] for e in log["events"]] == ["take"]
@@ -62,6 +64,7 @@ def test_take_removes_the_target_from_the_gripper():
     assert np.linalg.norm(log["target"][-1, :2] - np.array(log["events"][0]["to"])) < 0.02
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["hands", "gorilla"])
 def test_visual_ghosts_are_seen_but_never_touch_the_physics(kind):
     clean = _run([], PUSH, 5)
@@ -74,6 +77,7 @@ def test_visual_ghosts_are_seen_but_never_touch_the_physics(kind):
     assert seen["info"]["success"]
 
 
+@pytest.mark.slow
 def test_fires_are_capped_and_physical_kinds_skip_push():
     log = _run(["hands"], PUSH, 6, duration=[2, 2], max_fires=2)
     assert 1 <= len(log["events"]) <= 2
@@ -96,6 +100,7 @@ def test_unknown_kind_is_named():
         Disturbances(kinds=["wind"])
 
 
+@pytest.mark.slow
 def test_one_kind_per_episode_is_seeded():
     env = TabletopEnv(sim={"image_size": 16}, disturbance={"kinds": ["shift", "take", "hands", "gorilla"]})
     picks = []

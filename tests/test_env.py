@@ -25,6 +25,7 @@ def env():
     e.close()
 
 
+@pytest.mark.slow
 @pytest.mark.filterwarnings("ignore:.*symmetric and normalized space")
 def test_env_checker_passes(env):
     check_env(env, skip_render_check=True)

@@ -118,6 +118,7 @@ def test_shallow_validation_skips_pixels_but_reading_catches_them(episode):
         read_episode(episode)
 
 
+@pytest.mark.slow
 def test_show_writes_a_contact_sheet_and_a_video(episode, tmp_path):
     import cv2
     import imageio.v3 as iio

@@ -72,6 +72,7 @@ def _eval(tmp: Path, *overrides: str) -> subprocess.CompletedProcess:
     return subprocess.run(cmd, cwd=tmp, capture_output=True, text=True, timeout=240)
 
 
+@pytest.mark.slow
 def test_same_seeds_same_results_with_one_or_two_workers(policy_ckpt, tmp_path):
     runs = []
     for workers in (1, 2):
@@ -98,6 +99,7 @@ def test_same_seeds_same_results_with_one_or_two_workers(policy_ckpt, tmp_path):
     assert (tmp_path / "w1" / "results.json").read_text() == before
 
 
+@pytest.mark.slow
 def test_teacher_checkpoint_and_missing_file_are_clear_errors(tmp_path):
     teacher = LitTeacher(_model("teacher"), DATA_INFO, pretrained=False)
     path = tmp_path / "teacher.ckpt"
@@ -114,6 +116,7 @@ def test_teacher_checkpoint_and_missing_file_are_clear_errors(tmp_path):
         read_policy_checkpoint(path)
 
 
+@pytest.mark.slow
 def test_expert_and_random_floor_through_eval(tmp_path):
     proc = _eval(tmp_path, "policy=random", "sim.max_steps=8", f"out={tmp_path / 'r'}", "n_videos=0", "workers=1")
     assert proc.returncode == 0, proc.stderr[-3000:]

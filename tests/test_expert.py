@@ -18,6 +18,7 @@ def env():
     e.close()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", COMMANDS, ids=lambda c: c.name)
 def test_expert_succeeds_on_every_command(env, command):
     expert = ScriptedExpert(env)
@@ -28,6 +29,7 @@ def test_expert_succeeds_on_every_command(env, command):
         assert r.steps <= env.max_steps // 2, "the step limit must leave a learned policy room"
 
 
+@pytest.mark.slow
 def test_same_seed_same_frames_and_actions(env):
     expert = ScriptedExpert(env)
     a = run_episode(env, expert, COMMANDS[1], 21, record=True)
@@ -38,6 +40,7 @@ def test_same_seed_same_frames_and_actions(env):
     assert not np.array_equal(a.actions[: len(c.actions)], c.actions[: len(a.actions)])
 
 
+@pytest.mark.slow
 def test_motions_are_smooth_at_10hz(env):
     r = run_episode(env, ScriptedExpert(env), COMMANDS[0], 31, record=True)
     steps = np.abs(np.diff(r.actions[:, :7], axis=0)).max()
@@ -45,6 +48,7 @@ def test_motions_are_smooth_at_10hz(env):
     assert np.abs(r.states[1:, :7] - r.actions[:-1, :7]).max() < 0.1  # the arm tracks its targets
 
 
+@pytest.mark.slow
 def test_grasp_assist_mode_holds_the_object_by_a_constraint():
     e = TabletopEnv(sim={"image_size": 16, "grasp_assist": True})
     w = e.unwrapped.world

@@ -97,6 +97,7 @@ EXPECTED_TERMS = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", MODELS)
 def test_each_model_trains_and_its_losses_fall(name):
     torch.manual_seed(0)

@@ -16,6 +16,7 @@ torch.set_num_threads(1)
 SIM = {"image_size": 32}
 
 
+@pytest.mark.slow
 def test_expert_succeeds_and_random_policy_does_not():
     expert = evaluate({"kind": "expert"}, "push", 1, sim=SIM)
     assert len(expert) == 4 and all(is_eval_seed(r.seed) for r in expert)
@@ -29,6 +30,7 @@ def test_expert_succeeds_and_random_policy_does_not():
         assert all(r.failure in ("never_reached", "not_done", "not_home", "wrong_object") for r in rand)
 
 
+@pytest.mark.slow
 def test_two_workers_give_the_same_episodes_in_the_same_order():
     # The random walk is reseeded per episode: its actions must not depend on which worker ran it.
     args = dict(commands=commands_for_task("push")[:2], episodes_per_command=2, sim=SIM, max_steps=12, keep_frames=4)
@@ -79,6 +81,7 @@ def test_gorilla_figure_needs_reconstructions(tmp_path):
     assert list(pick_steps(10, 4, 4)) == [2, 4, 7, 9] and list(pick_steps(10, 4, None)) == [0, 3, 6, 9]
 
 
+@pytest.mark.slow
 def test_callback_logs_success_writes_media_and_checkpoint_keeps_best(tmp_path):
     import lightning.pytorch as pl
     from lightning.pytorch.callbacks import ModelCheckpoint

@@ -103,6 +103,7 @@ def test_attention_on_target_and_word_retrieval_measure_what_they_say():
     assert word_retrieval(logits, bow, CONTENT_INDEX).tolist() == [False, True]
 
 
+@pytest.mark.slow
 def test_vgg19_builds_from_a_torchvision_state_dict_and_refuses_without_one(tmp_path):
     torch.manual_seed(0)
     state = {f"features.{k}": v for k, v in vgg19_features().state_dict().items()}
@@ -151,6 +152,7 @@ def trained(push_dataset, tmp_path_factory):
     return ckpt, before, after, on_train, work
 
 
+@pytest.mark.slow
 def test_training_on_real_episodes_lowers_the_loss_and_attends_to_the_target(trained):
     _, before, after, on_train, work = trained
     # One training episode per command at 32 x 32: the words are learned (train frames), and the
@@ -211,6 +213,7 @@ def test_checkpoint_loads_safely_and_gives_the_same_attention(trained, push_data
         load_teacher(ckpt.with_name("policy.ckpt"))
 
 
+@pytest.mark.slow
 def test_mask_cache_is_built_once_reused_and_invalidated_when_the_teacher_changes(trained, push_dataset, tmp_path):
     ckpt, *_ = trained
     import shutil

@@ -86,6 +86,7 @@ def test_resume_continues_the_step_count(push_dataset, data_root, tmp_path):
     assert second["global_step"] == 2 * first["global_step"]
 
 
+@pytest.mark.slow
 def test_bad_input_fails_before_any_work(data_root, tmp_path):
     bad_words = run_train(["task.commands=[push the green box from left to right]", *TINY], tmp_path,
                           tmp_path / "nodata", check=False)
@@ -96,6 +97,7 @@ def test_bad_input_fails_before_any_work(data_root, tmp_path):
     assert not (tmp_path / "nodata").exists()  # nothing was collected for a run that could not start
 
 
+@pytest.mark.slow
 def test_debug_fast_runs_one_batch_through_everything(push_dataset, data_root, tmp_path):
     run_train(["debug=fast", "model=wo_tfa"], tmp_path, data_root)
     summary = json.loads((tmp_path / "outputs" / "push-wo_tfa-tiny-seed0" / "summary.json").read_text())

@@ -18,6 +18,7 @@ def world():
     w.close()
 
 
+@pytest.mark.slow
 def test_scene_holds_target_and_distinct_distractors_all_visible(world):
     for i, command in enumerate(COMMANDS):
         world.reset(command, seed=100 + i)
@@ -31,6 +32,7 @@ def test_scene_holds_target_and_distinct_distractors_all_visible(world):
             assert (seg == label).sum() >= 2, f"label {label} not visible in {command.name} seed {100 + i}"
 
 
+@pytest.mark.slow
 def test_objects_differ_in_colour_or_shape_at_32px(world):
     """Same-coloured objects of the vocabulary differ in shape; colours are told apart by their mean RGB."""
     means = {}
@@ -49,6 +51,7 @@ def test_objects_differ_in_colour_or_shape_at_32px(world):
                 assert np.abs(centres[a] - centres[b]).max() > 40, (a, b, centres[a], centres[b])
 
 
+@pytest.mark.slow
 def test_push_path_to_the_right_is_clear_and_right_is_image_u(world):
     for command in commands_for_task("push"):
         for seed in range(5):
@@ -82,6 +85,7 @@ def test_home_state_and_evaluate_at_start(world):
     assert ev["phase"] == "approach"
 
 
+@pytest.mark.slow
 def test_egl_request_runs_and_records_the_backend():
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
