@@ -1,156 +1,146 @@
 """DataModule throughput (policy windows per second, 0 and 1 loader workers) against what the
-policy's training step consumes, on the same machine in the same run.
+policy's training step consumes, measured in the same rounds.
 
-    python benchmarks/bench_datamodule.py [--root DATASET] [--batches 3]
+    python benchmarks/bench_datamodule.py                 # the measurement (scale=cpu, model=tfa)
+    python benchmarks/bench_datamodule.py --quick         # smoke run
+    python benchmarks/bench_datamodule.py --root DATASET  # an existing dataset instead of a fresh one
 
-Without --root it collects one expert episode per push command at the cpu
-scale (64 x 64) and replicates them into a 48-episode dataset (loading cost does
-not depend on the content). Windows carry teacher masks (a synthetic mask
-cache), as the TFA policy reads them. The policy's consumption is
-batch_size / (time of LitPolicy's training step: forward, both optimizer steps)
-from a Lightning fit on the same batches; if lit/policy.py does not import,
-only the loader is measured and the JSON says so. Target (issue 3): the loader
-at least 5x faster than the training step consumes. Last line: JSON.
+Without --root it collects a small push dataset (``--episodes-per-command`` expert episodes
+per command, the scale's frames) with ``collect_dataset``. Windows carry teacher masks (a
+synthetic mask cache in the teacher's format: loading cost does not depend on the values),
+as the TFA policy reads them. Like with like: the loader is built with conf/data's settings
+(batch size, window, subsample, target offset, window stride) as train.py builds it, and
+the consumption is batch_size / the training step's time under the configured Trainer
+(bench_train_step.py's Lightning side: CSV logger, default callbacks minus rollout) on
+batches from that same loader. Loader: windows/s over its second epoch (workers started).
+Each round measures the three sides, the order reversed every other round; the ratio
+(loader / consumption) is taken per round; the median with min/max and IQR is reported.
+Target (issue 3): the loader at least 5x what the step consumes. Last line: JSON.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import shutil
-import statistics
+import logging
 import tempfile
 import time
-import traceback
+import warnings
 from pathlib import Path
 
 import numpy as np
 import torch
+from _bench import finish, machine, paired_rounds, ratio_line, spread
+from bench_train_step import run_lightning, train_config
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from tfa_lightning.core.commands import commands_for_task
-from tfa_lightning.data.episode import episode_index, episode_name, read_episode
-from tfa_lightning.data.manifest import MANIFEST, build_manifest, read_manifest, write_json_atomic
+from tfa_lightning.data.episode import read_episode
+from tfa_lightning.data.manifest import read_manifest
 from tfa_lightning.lit.datamodule import EpisodeDataModule
 from tfa_lightning.rollout.collect import collect_dataset
 
-REPO = Path(__file__).resolve().parents[1]
+CONF = Path(__file__).resolve().parents[1] / "conf"
 
 
-def _compose(name: str, overrides: list[str]):
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        return compose(config_name=name, overrides=overrides)
-
-
-def make_dataset(root: Path, image_size: int, replicas: int) -> Path:
-    """One real episode per push command, each copied ``replicas`` times under new names."""
-    sim = OmegaConf.to_container(_compose("collect", [f"sim.image_size={image_size}"]).sim, resolve=True)
-    src = root / "src"
-    collect_dataset(src, "push", 1, 0, 1, sim, progress=False)
-    out = root / "push"
-    out.mkdir()
-    episodes: dict[str, list[str]] = {}
-    for path in sorted(src.glob("episode_*")):
-        e = read_episode(path, images=False)
-        for k in range(replicas):
-            name = episode_name(episode_index(path.name) + k)
-            shutil.copytree(path, out / name)
-            episodes.setdefault(e.command.name, []).append(name)
-    settings = read_manifest(src)["settings"]
-    write_json_atomic(out / MANIFEST, build_manifest(settings, commands_for_task("push"), replicas, episodes))
-    return out
+def make_dataset(root: Path, scale: str, episodes_per_command: int) -> Path:
+    """Expert push episodes at ``scale``'s frames, collected as collect.py does (2 workers)."""
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        sim = OmegaConf.to_container(compose("collect", [f"scale={scale}"]).sim, resolve=True)
+    collect_dataset(root, "push", episodes_per_command, 0, 2, sim, progress=False)
+    return root
 
 
 def make_masks(root: Path, masks: Path) -> Path:
-    """A mask cache like the teacher's (uint8 [T, H, W]); the values do not change loading cost."""
+    """A mask cache like the teacher's (uint8 [T, H, W] per episode); the values do not change loading cost."""
     masks.mkdir(parents=True)
-    manifest = read_manifest(root)
-    for name in manifest["split"]["train"] + manifest["split"]["val"]:
+    split = read_manifest(root)["split"]
+    for name in split["train"] + split["val"]:
         e = read_episode(root / name, images=False)
         h, w = e.meta["image_size"]
         np.save(masks / f"{name}.npy", np.full((e.length, h, w), 128, np.uint8))
     return masks
 
 
-def loader_rate(root: Path, masks: Path, workers: int, args) -> float:
-    """Windows per second of the train loader in a steady epoch (the second: workers already started)."""
-    dm = EpisodeDataModule(root, mode="windows", batch_size=args.batch_size, window=args.window,
-                           subsample=args.subsample, num_workers=workers, mask_dir=masks)
-    dm.setup()
-    loader = dm.train_dataloader()
+def datamodule(cfg, root: Path, masks: Path, workers: int, in_memory: bool = False) -> EpisodeDataModule:
+    """The windows DataModule with conf/data's settings (train.py's), ``workers`` loader processes."""
+    d = cfg.data
+    dm = EpisodeDataModule(root, mode="windows", batch_size=int(d.batch_size), window=int(d.window),
+                           subsample=int(d.subsample), num_workers=workers, pin_memory=bool(d.pin_memory),
+                           in_memory=in_memory, mask_dir=masks, target_offset=int(d.target_offset),
+                           window_stride=d.window_stride)
+    dm.setup("fit")
+    return dm
+
+
+def loader_rate(cfg, root: Path, masks: Path, workers: int) -> dict:
+    """Windows per second of the train loader over its second epoch (workers already started)."""
+    loader = datamodule(cfg, root, masks, workers).train_dataloader()
     for _epoch in range(2):
         n, t0 = 0, time.perf_counter()
         for batch in loader:
             n += len(batch["frames"])
         elapsed = time.perf_counter() - t0
-    print(f"loader, {workers} worker(s): {n} windows of {args.window} frames in {elapsed:.2f} s "
-          f"= {n / elapsed:.1f} windows/s")
-    return n / elapsed
-
-
-def policy_rate(root: Path, masks: Path, args) -> tuple[float, str]:
-    """Windows per second the TFA policy's training step consumes (median over ``args.batches`` steps)."""
-    import lightning as L
-
-    from tfa_lightning.lit.policy import LitPolicy
-
-    cfg = _compose("train", [f"scale={args.scale}", "model=tfa"])
-    model = OmegaConf.to_container(cfg.model, resolve=True)
-    dm = EpisodeDataModule(root, mode="windows", batch_size=args.batch_size, window=args.window,
-                           subsample=args.subsample, mask_dir=masks, in_memory=True)
-    dm.setup()
-    times: list[float] = []
-
-    class Timer(L.Callback):
-        def on_train_batch_start(self, *a) -> None:
-            self.t0 = time.perf_counter()
-
-        def on_train_batch_end(self, *a) -> None:
-            times.append(time.perf_counter() - self.t0)
-
-    trainer = L.Trainer(accelerator="cpu", devices=1, max_epochs=1, limit_train_batches=args.batches + 1,
-                        limit_val_batches=0, logger=False, enable_checkpointing=False, enable_progress_bar=False,
-                        enable_model_summary=False, callbacks=[Timer()])
-    trainer.fit(LitPolicy(model, dm.data_info), train_dataloaders=dm.train_dataloader())
-    step = statistics.median(times[1:])  # the first step warms up allocators
-    print(f"policy (model=tfa, scale={args.scale}): training step {step:.3f} s per batch of {args.batch_size} "
-          f"= {args.batch_size / step:.1f} windows/s")
-    return args.batch_size / step, f"model=tfa scale={args.scale}"
+    return {"windows": n, "seconds": elapsed, "rate": n / elapsed}
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--root", type=Path, default=None, help="an existing dataset (default: make one)")
-    parser.add_argument("--scale", default="cpu", help="conf/scale/*: window, subsample, batch size, image size")
-    parser.add_argument("--replicas", type=int, default=12)
-    parser.add_argument("--batches", type=int, default=1, help="timed policy training steps")
-    args = parser.parse_args()
-    scale = OmegaConf.load(REPO / "conf" / "scale" / f"{args.scale}.yaml")
-    args.batch_size, args.window, args.subsample = int(scale.batch_size), int(scale.window), int(scale.subsample)
-    torch.set_num_threads(int(os.environ.get("TFA_TORCH_THREADS", 2)))
+    started, before = time.perf_counter(), machine()
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--root", type=Path, default=None, help="an existing push dataset (default: collect one)")
+    ap.add_argument("--scale", default=None, help="conf/scale/* (default: cpu; tiny with --quick)")
+    ap.add_argument("--episodes-per-command", type=int, default=None, help="collected (default 3; 1 with --quick)")
+    ap.add_argument("--steps", type=int, default=None, help="timed training steps per round (default 10; 3 with --quick)")
+    ap.add_argument("--rounds", type=int, default=None, help="paired rounds (default 4; 2 with --quick)")
+    ap.add_argument("--threads", type=int, default=None, help="torch threads (default: the config's; 1 with --quick)")
+    ap.add_argument("--quick", action="store_true", help="smoke run: scale=tiny, 1 episode per command, 2 rounds")
+    args = ap.parse_args()
+    q = args.quick
+    scale = args.scale or ("tiny" if q else "cpu")
+    n = args.episodes_per_command or (1 if q else 3)
+    steps, warmup, rounds = args.steps or (3 if q else 10), 2, args.rounds or (2 if q else 4)
+    overrides = ["model=tfa", f"scale={scale}"]
+    warnings.filterwarnings("ignore")
+    logging.getLogger("lightning.pytorch").setLevel(logging.WARNING)
     with tempfile.TemporaryDirectory() as tmp:
-        root = args.root or make_dataset(Path(tmp), int(scale.image_size), args.replicas)
+        cfg = train_config(overrides, tmp)
+        torch.set_num_threads(args.threads or (1 if q else int(cfg.torch_threads)))
+        root = args.root or make_dataset(Path(tmp) / "push", scale, n)
         masks = make_masks(root, Path(tmp) / "masks")  # never written into a given --root
-        loader = {w: loader_rate(root, masks, w, args) for w in (0, 1)}
-        try:
-            consumed, what = policy_rate(root, masks, args)
-        except Exception:  # another engineer's module: report the loader alone, and why
-            traceback.print_exc()
-            consumed, what = None, "lit/policy.py not usable: loader throughput only"
-            print(what)
-    result = {"benchmark": "datamodule", "scale": args.scale, "window": args.window, "subsample": args.subsample,
-              "batch_size": args.batch_size, "torch_threads": torch.get_num_threads(),
-              "load_avg": round(os.getloadavg()[0], 2),
-              "windows_per_s_0_workers": round(loader[0], 1), "windows_per_s_1_worker": round(loader[1], 1),
-              "policy_windows_per_s": round(consumed, 2) if consumed else None, "policy": what, "target": 5.0}
-    if consumed:
-        result.update(ratio_0_workers=round(loader[0] / consumed, 1), ratio_1_worker=round(loader[1] / consumed, 1),
-                      meets_target=max(loader.values()) / consumed >= 5.0)
-        print(f"loader / policy consumption: {loader[0] / consumed:.1f}x (0 workers), "
-              f"{loader[1] / consumed:.1f}x (1 worker); target >= 5x")
-    print(json.dumps(result))
+        train_batches = list(datamodule(cfg, root, masks, 0, in_memory=True).train_dataloader())
+        batches = [train_batches[i % len(train_batches)] for i in range(warmup + steps)]
+        bs = len(batches[0]["frames"])
+
+        def policy() -> dict:
+            run = run_lightning(overrides, batches, warmup)
+            return {"seconds": run["per_batch"], "rate": bs / run["per_batch"]}
+
+        sides = {"loader_0": lambda: loader_rate(cfg, root, masks, 0),
+                 "loader_1": lambda: loader_rate(cfg, root, masks, 1), "policy": policy}
+        runs, orders = paired_rounds(sides, rounds, lambda r, name, v: (
+            f"{name:8s}: {v['rate']:7.1f} windows/s" + (f" ({v['windows']} windows in {v['seconds']:.2f} s)"
+                                                         if "windows" in v else f" ({v['seconds']:.3f} s per batch)")))
+    ratios = {w: spread([a["rate"] / b["rate"] for a, b in zip(runs[f"loader_{w}"], runs["policy"])]) for w in (0, 1)}
+    rate = {k: float(np.median([r["rate"] for r in v])) for k, v in runs.items()}
+    d = cfg.data
+    print(f"scale={scale}, model=tfa: batches of {bs} windows x {d.window} frames (subsample {d.subsample}, target "
+          f"offset {d.target_offset}, stride {d.window_stride}), with masks; {len(train_batches)} train batches; "
+          f"torch threads {torch.get_num_threads()}")
+    print(f"windows/s (median of rounds): loader {rate['loader_0']:.1f} (0 workers), {rate['loader_1']:.1f} "
+          f"(1 worker); the training step consumes {rate['policy']:.1f}")
+    for w in (0, 1):
+        print(ratio_line(f"loader ({w} worker{'' if w == 1 else 's'}) / consumption", ratios[w], ">= 5x"))
+    best = max(ratios[0]["median"], ratios[1]["median"])
+    finish({
+        "benchmark": "datamodule", "quick": q, "scale": scale, "model": "tfa", "root": str(args.root) if args.root else None,
+        "batch_size": bs, "window": int(d.window), "subsample": int(d.subsample), "target_offset": int(d.target_offset),
+        "window_stride": d.window_stride, "train_batches": len(train_batches), "threads": torch.get_num_threads(),
+        "steps": steps, "rounds": rounds, "order": orders,
+        "windows_per_s_0_workers": round(rate["loader_0"], 1), "windows_per_s_1_worker": round(rate["loader_1"], 1),
+        "policy_windows_per_s": round(rate["policy"], 2),
+        "ratio": {"what": "loader (0 workers) / training-step consumption", **ratios[0]},
+        "ratio_1_worker": {"what": "loader (1 worker) / training-step consumption", **ratios[1]},
+        "target": {"min": 5.0}, "meets_target": best >= 5.0,
+    }, before, started)  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -7,8 +7,8 @@ One expert episode's actions are recorded first (IK is not timed), then replayed
 same scene (same command and seed) through ``TabletopEnv.step`` and through raw PyBullet
 calls. Like with like: the bare side sends what ``Panda.set_targets`` sends (arm targets
 clipped to the joint limits, forces = the URDF's max forces, position gain 0.3; finger
-targets with force 40), steps the same substeps and renders the same camera with the same
-light (``Camera.render``'s direction and coefficients). The script checks it: both sides
+targets with force 40), steps the same substeps and renders the same camera (view,
+projection, renderer) with the same light (``Camera.light``, what ``Camera.render`` passes). The script checks it: both sides
 must end in the same joint state and the same last frame, or it stops and says which
 differs (the env changed: update the bare side). The env's extra work is what the ratio
 measures: action checks, grasp and distractor bookkeeping, success evaluation, joint
@@ -31,15 +31,13 @@ from omegaconf import OmegaConf
 
 from tfa_lightning.core.commands import COMMANDS
 from tfa_lightning.rollout.runner import run_episode
-from tfa_lightning.sim.camera import LIGHT
 from tfa_lightning.sim.env import TabletopEnv
 from tfa_lightning.sim.expert import ScriptedExpert
 from tfa_lightning.sim.robot import ARM_JOINTS, FINGER_JOINTS, FINGER_MAX
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
-# What Panda.set_targets and Camera.render pass besides the targets (checked by the end-state test below).
+# What Panda.set_targets passes besides the targets (checked by the end-state test below).
 ARM_GAIN, FINGER_FORCE = 0.3, 40.0
-LIGHTING = dict(lightDirection=LIGHT, lightAmbientCoeff=0.8, lightDiffuseCoeff=0.3, lightSpecularCoeff=0.05)
 
 
 def sim_config(scale: str, overrides: list[str]) -> dict:
@@ -77,7 +75,7 @@ def time_bare(env: TabletopEnv, command, seed: int, actions: np.ndarray) -> dict
                                      forces=[FINGER_FORCE, FINGER_FORCE])
         for _ in range(substeps):
             bc.stepSimulation()
-        _, _, rgba, _, _ = bc.getCameraImage(cam.size, cam.size, cam.view, cam.proj, renderer=renderer, shadow=0, **LIGHTING)
+        _, _, rgba, _, _ = bc.getCameraImage(cam.size, cam.size, cam.view, cam.proj, renderer=renderer, shadow=0, **cam.light)
     elapsed = (time.perf_counter() - t) / len(actions)
     frame = np.asarray(rgba, dtype=np.uint8).reshape(cam.size, cam.size, 4)[..., :3]
     return {"per_step": elapsed, "state": robot.state(), "frame": frame}
@@ -90,7 +88,7 @@ def check_same(env_run: dict, bare_run: dict) -> None:
     if ds > 0 or df > 0:
         raise SystemExit(f"bare PyBullet and the env diverged (last joint state differs by {ds:.2e}, last frame by "
                          f"{df} grey levels): the env's motor commands or lighting changed; update this script's "
-                         "ARM_GAIN, FINGER_FORCE, LIGHTING to match sim/robot.py and sim/camera.py")
+                         "ARM_GAIN, FINGER_FORCE and getCameraImage call to match sim/robot.py and sim/camera.py")
 
 
 def main() -> None:

@@ -1,117 +1,150 @@
-"""Teacher training step time and mask-cache build time, on a synthetic episode dataset.
+"""Teacher training step against loading its batch; mask-cache build against the bare teacher forward.
 
-    python benchmarks/bench_teacher.py [--image-size 64] [--episodes 8] [--steps 10] [--threads 2]
+    python benchmarks/bench_teacher.py              # the measurement (scale=cpu, conf/model/teacher.yaml)
+    python benchmarks/bench_teacher.py --quick      # smoke run (scale=tiny)
 
-Baselines from the same run: a training step is compared with loading its batch
-through the EpisodeDataModule (ratio > 1: the loader keeps up); the mask-cache
-build is compared with the teacher's bare forward pass over the same frames
-(the rest is PNG decoding and writing). The last line is one JSON object.
+On a small push dataset collected with ``collect_dataset`` (the scale's frames). Like
+with like: the loader is the frames DataModule as train.py builds it for the teacher
+(the teacher's batch size and frame subsample, conf/data's workers and in_memory); a step
+is LitTeacher's own ``training_step`` (words, absent queries, entropy) with its optimizer,
+on batches from that loader (``self.log`` is a no-op here: no Trainer); "load" is drawing
+the same number of batches from a fresh loader iterator. The mask-cache build
+(``build_mask_cache``: decode PNGs, forward, write .npy) is compared with the teacher's
+bare ``mask`` forward (the same checkpoint, loaded the same way) on the same frames
+(decoded before the clock: the forward's cost depends on the content) in the same
+per-episode chunks. Each
+round measures the four sides, the order reversed every other round; the ratios (step /
+load: how many times faster the loader is; build / forward: the cost around the network)
+are taken per round; medians with min/max and IQR are reported. Last line: JSON.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import shutil
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
-import yaml
+from _bench import finish, machine, paired_rounds, ratio_line, spread
+from bench_train_step import train_config
 
-from tfa_lightning.core.commands import commands_for_task
-from tfa_lightning.data.episode import episode_name, write_episode
-from tfa_lightning.data.manifest import MANIFEST, build_manifest, write_json_atomic
+from tfa_lightning.core.images import uint8_to_unit
+from tfa_lightning.data.episode import read_episode
+from tfa_lightning.data.manifest import read_manifest
 from tfa_lightning.lit.datamodule import EpisodeDataModule
 from tfa_lightning.lit.mask_cache import build_mask_cache
-from tfa_lightning.lit.teacher import LitTeacher
+from tfa_lightning.lit.teacher import LitTeacher, load_teacher
+from tfa_lightning.pipeline import plain
+from tfa_lightning.rollout.collect import collect_dataset
 
-CONF = Path(__file__).resolve().parents[1] / "conf" / "model" / "teacher.yaml"
-
-
-def synthetic_dataset(root: Path, episodes: int, size: int, length: int = 40) -> Path:
-    """Episodes of random frames in the real folder layout (one command each, round robin)."""
-    rng = np.random.default_rng(0)
-    commands = commands_for_task("push")
-    names: dict[str, list[str]] = {c.name: [] for c in commands}
-    for i in range(episodes):
-        c = commands[i % len(commands)]
-        frames = rng.integers(0, 256, (length, size, size, 3), dtype=np.uint8)
-        segs = (rng.random((length, size, size)) < 0.01).astype(np.uint8) * 2
-        states = rng.standard_normal((length, 8)).astype(np.float32)
-        meta = {"command": c.sentence, "task": c.task, "object": c.object, "colour": c.colour, "seed": i,
-                "renderer": "synthetic", "distractors": [], "success": True}
-        name = episode_name(i)
-        write_episode(root, name, frames, segs, states, states, meta)
-        names[c.name].append(name)
-    write_json_atomic(root / MANIFEST, build_manifest({"synthetic": True}, commands, episodes, names))
-    return root
+CHUNK = 64  # build_mask_cache's default batch size
 
 
 def main() -> None:
+    started, before = time.perf_counter(), machine()
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--image-size", type=int, default=64)
-    ap.add_argument("--episodes", type=int, default=8)
-    ap.add_argument("--steps", type=int, default=10)
-    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--scale", default=None, help="conf/scale/* (default: cpu; tiny with --quick)")
+    ap.add_argument("--episodes-per-command", type=int, default=None, help="collected (default 2; 1 with --quick)")
+    ap.add_argument("--steps", type=int, default=None, help="timed steps (and loaded batches) per round (default 10; 3 with --quick)")
+    ap.add_argument("--rounds", type=int, default=None, help="paired rounds (default 4; 2 with --quick)")
+    ap.add_argument("--threads", type=int, default=None, help="torch threads (default: the config's; 1 with --quick)")
+    ap.add_argument("--quick", action="store_true", help="smoke run: scale=tiny, 1 episode per command, 2 rounds")
     args = ap.parse_args()
-    torch.set_num_threads(args.threads)
+    q = args.quick
+    scale = args.scale or ("tiny" if q else "cpu")
+    n = args.episodes_per_command or (1 if q else 2)
+    steps, rounds = args.steps or (3 if q else 10), args.rounds or (2 if q else 4)
     torch.manual_seed(0)
-
-    model = yaml.safe_load(CONF.read_text())
-    model["epochs"] = 1  # the ${scale.*} interpolation is not needed here
     with tempfile.TemporaryDirectory() as tmp:
-        root = synthetic_dataset(Path(tmp) / "push_bench", args.episodes, args.image_size)
-        dm = EpisodeDataModule(root, mode="frames", batch_size=int(model["batch_size"]), subsample=1)
-        dm.setup()
+        cfg = train_config([f"scale={scale}"], tmp)
+        torch.set_num_threads(args.threads or (1 if q else int(cfg.torch_threads)))
+        model = plain(cfg.teacher)
+        root = Path(tmp) / "push"
+        collect_dataset(root, "push", n, 0, 2, plain(cfg.sim), progress=False)
+        dm = EpisodeDataModule(root, mode="frames", batch_size=int(model["batch_size"]),
+                               subsample=int(model["frame_subsample"]), num_workers=int(cfg.data.num_workers),
+                               in_memory=bool(cfg.data.in_memory))
+        dm.setup("fit")
         teacher = LitTeacher(model, dm.data_info)
-        opt = teacher.configure_optimizers()
-        loader = dm.train_dataloader()
-
-        t = time.perf_counter()
-        batches = [b for _, b in zip(range(args.steps), iter(loader))]
-        load_s = (time.perf_counter() - t) / len(batches)
-
         teacher.log = lambda *a, **k: None  # no Trainer here: the step's logging is a no-op
+        opt = teacher.configure_optimizers()
+        opt = opt[0][0] if isinstance(opt, tuple) else opt
+        loader = dm.train_dataloader()
+        batches = [b for _, b in zip(range(steps), iter(loader))]
+        bs = len(batches[0]["frame"])
 
         def step(b: dict) -> None:
-            loss = teacher.training_step(b, 0)  # the real step: words + absent queries + entropy
+            loss = teacher.training_step(b, 0)
             opt.zero_grad()
             loss.backward()
             opt.step()
 
-        step(batches[0])  # warm-up
-        t = time.perf_counter()
-        for b in batches:
-            step(b)
-        step_s = (time.perf_counter() - t) / len(batches)
+        def time_steps() -> dict:
+            teacher.train()
+            t = time.perf_counter()
+            for b in batches:
+                step(b)
+            return {"per_batch": (time.perf_counter() - t) / len(batches)}
+
+        def time_load() -> dict:
+            t = time.perf_counter()
+            got = [b for _, b in zip(range(len(batches)), iter(loader))]
+            return {"per_batch": (time.perf_counter() - t) / len(got)}
 
         ckpt = Path(tmp) / "teacher.ckpt"
-        torch.save({"state_dict": teacher.state_dict(), "hyper_parameters": dict(teacher.hparams)}, ckpt)
-        n_frames = sum(len(range(e.length)) for e in dm.train_set.store.episodes + dm.val_set.store.episodes)
-        teacher.eval()
-        frames = torch.rand(n_frames, 3, args.image_size, args.image_size) * 2 - 1
-        tokens = batches[0]["tokens"][:1].expand(n_frames, -1)
-        t = time.perf_counter()
-        with torch.no_grad():
-            for i in range(0, n_frames, 64):
-                teacher.mask(frames[i:i + 64], tokens[i:i + 64])
-        forward_s = time.perf_counter() - t
-        t = time.perf_counter()
-        build_mask_cache(ckpt, root, batch_size=64)
-        build_s = time.perf_counter() - t
+        split = read_manifest(root)["split"]
+        episodes = [read_episode(root / name) for name in split["train"] + split["val"]]
+        # the build's inputs, decoded before the clock: real frames (the forward's cost depends on content)
+        inputs = [(uint8_to_unit(torch.from_numpy(e.frames)), torch.from_numpy(e.command.tokens()))
+                  for e in episodes]
+        lengths = [e.length for e in episodes]
+        size = int(dm.data_info["image_size"])
 
-    bs = int(model["batch_size"])
-    print(f"teacher step: {step_s * 1e3:.1f} ms per batch of {bs} ({bs / step_s:.0f} frames/s); "
-          f"loading that batch: {load_s * 1e3:.1f} ms (loader/step speed ratio {step_s / load_s:.1f}x)")
-    print(f"mask cache: {n_frames} frames in {build_s:.2f} s ({n_frames / build_s:.0f} frames/s); "
-          f"bare teacher forward {forward_s:.2f} s (build/forward {build_s / forward_s:.1f}x)")
-    print(json.dumps({"bench": "teacher", "image_size": args.image_size, "batch_size": bs, "threads": args.threads,
-                      "grid": model["grid"], "step_ms": round(step_s * 1e3, 2), "load_ms": round(load_s * 1e3, 2),
-                      "loader_over_step": round(step_s / load_s, 2), "mask_frames": n_frames,
-                      "mask_build_s": round(build_s, 3), "mask_frames_per_s": round(n_frames / build_s, 1),
-                      "mask_build_over_forward": round(build_s / forward_s, 2)}))
+        def time_build() -> dict:
+            torch.save({"state_dict": teacher.state_dict(), "hyper_parameters": dict(teacher.hparams)}, ckpt)
+            shutil.rmtree(root / "masks", ignore_errors=True)  # a fresh build each round
+            t = time.perf_counter()
+            build_mask_cache(ckpt, root, batch_size=CHUNK)
+            return {"seconds": time.perf_counter() - t}
+
+        def time_forward() -> dict:
+            torch.save({"state_dict": teacher.state_dict(), "hyper_parameters": dict(teacher.hparams)}, ckpt)
+            net = load_teacher(ckpt)  # the very network the build runs, read the same way
+            t = time.perf_counter()
+            with torch.no_grad():
+                for x, tokens in inputs:
+                    for i in range(0, len(x), CHUNK):
+                        net.mask(x[i:i + CHUNK], tokens.expand(len(x[i:i + CHUNK]), -1))
+            return {"seconds": time.perf_counter() - t}
+
+        step(batches[0])  # warm-up
+        sides = {"step": time_steps, "load": time_load, "build": time_build, "forward": time_forward}
+        runs, orders = paired_rounds(sides, rounds, lambda r, name, v: f"{name:7s}: " + (
+            f"{1e3 * v['per_batch']:8.1f} ms per batch of {bs}" if "per_batch" in v else f"{v['seconds']:6.2f} s"))
+    frames = sum(lengths)
+    loader_x = spread([s["per_batch"] / ld["per_batch"] for s, ld in zip(runs["step"], runs["load"])])
+    build_x = spread([b["seconds"] / f["seconds"] for b, f in zip(runs["build"], runs["forward"])])
+    med = {k: float(np.median([next(iter(r.values())) for r in v])) for k, v in runs.items()}
+    print(f"scale={scale}: {len(lengths)} episodes, {frames} frames of {size}px; batches of {bs} frames "
+          f"(subsample {model['frame_subsample']}), grid {model['grid']}, torch threads {torch.get_num_threads()}")
+    print(f"teacher step {1e3 * med['step']:.1f} ms per batch ({bs / med['step']:.0f} frames/s); loading a batch "
+          f"{1e3 * med['load']:.1f} ms; mask cache {med['build']:.2f} s ({frames / med['build']:.0f} frames/s), "
+          f"bare forward {med['forward']:.2f} s (medians of rounds)")
+    print(ratio_line("step / load (the loader's head room)", loader_x, "> 1"))
+    print(ratio_line("mask-cache build / bare forward", build_x))
+    finish({
+        "benchmark": "teacher", "quick": q, "scale": scale, "image_size": size, "batch_size": bs, "grid": model["grid"],
+        "threads": torch.get_num_threads(), "steps": steps, "rounds": rounds, "order": orders, "episodes": len(lengths),
+        "mask_frames": frames, "step_ms": round(1e3 * med["step"], 2), "load_ms": round(1e3 * med["load"], 2),
+        "mask_build_s": round(med["build"], 3), "mask_frames_per_s": round(frames / med["build"], 1),
+        "forward_s": round(med["forward"], 3),
+        "ratio": {"what": "teacher step / loading its batch", **loader_x},
+        "ratio_build": {"what": "mask-cache build / bare teacher forward", **build_x},
+        "target": {"min": 1.0}, "meets_target": loader_x["median"] > 1.0,
+    }, before, started)  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -42,7 +42,7 @@ from torch.utils.data import DataLoader
 
 from tfa_lightning.core.commands import COLOUR_CLASSES, COMMANDS, OBJECT_CLASSES, VOCAB
 from tfa_lightning.lit.policy import LitPolicy
-from tfa_lightning.pipeline import instantiate_callbacks, instantiate_loggers, plain
+from tfa_lightning.pipeline import build_module, instantiate_callbacks, instantiate_loggers, plain
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 LEFT_OUT = "rollout"  # the callback not timed here (closed-loop episodes: bench_rollout.py)
@@ -86,8 +86,12 @@ def data_info(size: int) -> dict:
 
 
 def new_module(cfg: DictConfig) -> LitPolicy:
+    """The module as train.py builds it (the model config's ``_target_``), seeded alike for both sides."""
     torch.manual_seed(0)
-    return LitPolicy(dict(plain(cfg.model), task=cfg.task.name), data_info(int(cfg.model.image_size)))
+    module = build_module(dict(plain(cfg.model), task=cfg.task.name), data_info(int(cfg.model.image_size)))
+    if not isinstance(module, LitPolicy):
+        raise SystemExit(f"model={cfg.model.name} builds a {type(module).__name__}, not a policy: pick a policy model")
+    return module
 
 
 class _Start(pl.Callback):
@@ -139,7 +143,7 @@ def run_lightning(overrides: list[str], batches: list, warmup: int) -> dict:
         with open_dict(cfg):
             cfg.callbacks = callbacks_cfg
         callbacks = instantiate_callbacks(cfg)
-        loggers = instantiate_loggers(cfg)
+        loggers = instantiate_loggers(cfg, Path(tmp))
         clock: dict = {}
         trainer: pl.Trainer = instantiate(cfg.trainer, logger=loggers or False, callbacks=[_Start(clock, warmup), *callbacks])
         module = new_module(cfg)
@@ -188,7 +192,7 @@ def run_plain(overrides: list[str], batches: list, warmup: int) -> dict:
 def main() -> None:
     started, before = time.perf_counter(), machine()
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--model", default="tfa", choices=["tfa", "vae", "wo_tfa", "just_encoder"])
+    p.add_argument("--model", default="tfa", help="a policy of conf/model (tfa, vae, wo_tfa, just_encoder, ...)")
     p.add_argument("--scale", default=None, help="conf/scale/* (default: cpu; tiny with --quick)")
     p.add_argument("--steps", type=int, default=None, help="timed batches per side and round (default 50; 5 with --quick)")
     p.add_argument("--warmup", type=int, default=None, help="untimed batches first (default 5; 2 with --quick)")

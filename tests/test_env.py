@@ -15,7 +15,7 @@ from tfa_lightning.core.commands import COMMANDS
 from tfa_lightning.sim.env import TabletopEnv
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
-INFO_KEYS = {"success", "task_done", "at_home", "reached", "wrong_object", "phase", "step", "state", "seg", "disturbances"}
+INFO_KEYS = {"success", "lenient_success", "task_done", "at_home", "reached", "wrong_object", "phase", "step", "state", "seg", "disturbances"}
 
 
 @pytest.fixture(scope="module")
@@ -70,3 +70,27 @@ def test_bad_inputs_are_named(env):
         env.reset(seed=0, options={"command": "pick up the green bowl"})
     with pytest.raises(TypeError, match="options\\['command'\\]"):
         env.reset(seed=0, options={"command": 3})
+
+
+def _slide(world, obj, dy):
+    pos = world.position(obj.uid)
+    world.bc.resetBasePositionAndOrientation(obj.uid, [pos[0], pos[1] + dy, pos[2]], [0, 0, 0, 1])
+
+
+@pytest.mark.parametrize("knock", [False, True])
+def test_success_is_strict_and_ends_the_episode_lenient_success_does_not(env, knock):
+    push = next(c for c in COMMANDS if c.task == "push")
+    env.reset(seed=3, options={"command": push})
+    world = env.unwrapped.world
+    home = world.home_state
+    _slide(world, world.target, 0.2)  # the named object pushed, the arm at home
+    if knock:  # ... and another object knocked 8 cm on the way
+        _slide(world, world.distractors[0], 0.08)
+    _, reward, terminated, truncated, info = env.step(home)
+    assert info["task_done"] and info["at_home"] and info["lenient_success"]
+    assert info["success"] == terminated == (reward == 1.0) == (not knock)
+    assert info["wrong_object"] == knock and not truncated
+    if knock:  # strict success can no longer happen; the lenient one stays latched to the step limit
+        _slide(world, world.distractors[0], -0.08)
+        _, _, terminated, _, info = env.step(home)
+        assert not terminated and not info["success"] and info["lenient_success"] and info["wrong_object"]

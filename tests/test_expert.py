@@ -63,3 +63,23 @@ def test_grasp_assist_mode_holds_the_object_by_a_constraint():
             break
     assert w.grasp_mode == "assist" and held and info["success"]
     e.close()
+
+
+@pytest.mark.slow
+def test_blind_expert_acts_on_a_random_candidate(env):
+    """The command-blind floor: the same expert on a candidate drawn from the seed, not the named one."""
+    push = next(c for c in COMMANDS if c.task == "push")
+    world = env.unwrapped.world
+    goals = {}
+    for seed in range(40):  # scenes with rivals in the strip: which one the blind expert takes
+        world.reset(push, seed)
+        if len(world.candidates) > 1:
+            blind = ScriptedExpert(env, blind=True)
+            blind.reset(push)
+            blind.act()
+            goals.setdefault(blind.goal is world.target, seed)
+    assert set(goals) == {True, False}, "over 40 scenes the blind expert both hits and misses the target"
+    hit = run_episode(env, ScriptedExpert(env, blind=True), push, goals[True])
+    assert hit.success
+    miss = run_episode(env, ScriptedExpert(env, blind=True), push, goals[False])
+    assert not miss.success and not miss.lenient_success and miss.failure == "wrong_object"

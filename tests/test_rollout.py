@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from tfa_lightning.core.commands import commands_for_task
-from tfa_lightning.core.seeds import is_eval_seed
+from tfa_lightning.core.seeds import range_of
 from tfa_lightning.report.gorilla import gorilla_figure, pick_steps
 from tfa_lightning.rollout.evaluate import evaluate, make_jobs, resolve_commands
 from tfa_lightning.rollout.policies import RandomPolicy, check_spec
@@ -19,7 +19,7 @@ SIM = {"image_size": 32}
 @pytest.mark.slow
 def test_expert_succeeds_and_random_policy_does_not():
     expert = evaluate({"kind": "expert"}, "push", 1, sim=SIM)
-    assert len(expert) == 4 and all(is_eval_seed(r.seed) for r in expert)
+    assert len(expert) == 4 and all(range_of(r.seed) == "test" for r in expert)
     assert sum(r.success for r in expert) >= 3, [r.record() for r in expert]
     assert all(r.failure is None for r in expert if r.success)
 
@@ -46,7 +46,11 @@ def test_two_workers_give_the_same_episodes_in_the_same_order():
 
 def test_jobs_and_specs():
     jobs = make_jobs(resolve_commands("push"), 3, start_seed=2, keep_frames=2, keep_reconstructions=1)
-    assert len(jobs) == 12 and len({j.seed for j in jobs}) == 12 and all(is_eval_seed(j.seed) for j in jobs)
+    assert len(jobs) == 12 and len({j.seed for j in jobs}) == 12 and all(range_of(j.seed) == "test" for j in jobs)
+    val = make_jobs(resolve_commands("push"), 3, start_seed=2, keep_frames=0, keep_reconstructions=0, seed_range="val")
+    assert all(range_of(j.seed) == "val" for j in val) and {j.seed for j in val}.isdisjoint(j.seed for j in jobs)
+    with pytest.raises(ValueError, match="seed_range='train' is the demonstration range"):
+        make_jobs(resolve_commands("push"), 1, start_seed=0, keep_frames=0, keep_reconstructions=0, seed_range="train")
     assert [j.record for j in jobs[:3]] == [True, True, False] and [j.reconstructions for j in jobs[:2]] == [True, False]
     assert jobs != make_jobs(resolve_commands("push"), 3, start_seed=3, keep_frames=2, keep_reconstructions=1)
     with pytest.raises(ValueError, match="kind"):

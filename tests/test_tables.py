@@ -1,4 +1,5 @@
-"""Table 1 bookkeeping: Wilson intervals, the disturbance rule, the files and their merge."""
+"""Table 1 bookkeeping: Wilson intervals, strict and lenient success, command-weighted means, the
+disturbance rule, seed ranges, the files, the merge over training seeds and the paired test."""
 
 from __future__ import annotations
 
@@ -8,8 +9,10 @@ import math
 
 import pytest
 
-from tfa_lightning.core.commands import commands_for_task
+from tfa_lightning.core.commands import COMMANDS, commands_for_task
+from tfa_lightning.core.seeds import eval_seed, range_of
 from tfa_lightning.report import tables
+from tfa_lightning.sim.world import WRONG_MOVE
 
 
 def _wilson_by_hand(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
@@ -36,11 +39,14 @@ def test_wilson_known_values_and_bad_input():
         tables.wilson(11, 10)
 
 
-def _rec(sentence, seed, success, failure=None, fired=False):
+def _rec(sentence, episode, success, failure=None, fired=False, lenient=None, seed_range="test"):
+    """A record on the scene of ``episode`` of ``sentence`` in ``seed_range`` (as evaluate makes them)."""
+    index = next(i for i, c in enumerate(COMMANDS) if c.sentence == sentence)
     return {
         "command": sentence,
-        "seed": seed,
+        "seed": eval_seed(0, index, episode, seed_range),
         "success": success,
+        "lenient_success": success if lenient is None else lenient,
         "steps": 10,
         "failure": None if success else (failure or "never_reached"),
         "disturbances": [{"kind": "hands", "step": 5}] if fired else [],
@@ -50,13 +56,21 @@ def _rec(sentence, seed, success, failure=None, fired=False):
 def test_benign_aggregate_per_command_task_and_overall():
     pick, push = commands_for_task("pick")[0].sentence, commands_for_task("push")[0].sentence
     recs = [_rec(pick, 1, True), _rec(pick, 2, False, "not_home"), _rec(push, 3, True), _rec(push, 4, True)]
-    recs += [_rec(push, 5, False, "wrong_object")]
+    recs += [_rec(push, 5, False, "wrong_object", lenient=True)]
     agg = tables.aggregate(recs)
     assert agg["commands"][pick]["k"] == 1 and agg["commands"][pick]["n"] == 2
-    assert agg["tasks"]["push"]["rate"] == pytest.approx(2 / 3)
+    assert agg["commands"][push]["rate"] == pytest.approx(2 / 3)
+    assert agg["commands"][push]["lenient"]["rate"] == 1.0  # the knocked distractor counts only strictly
+    # Means over commands weigh every command alike: (1/2 + 2/3) / 2, not the pooled 3/5.
+    assert agg["overall"]["rate"] == pytest.approx((1 / 2 + 2 / 3) / 2)
     assert agg["overall"]["k"] == 3 and agg["overall"]["n"] == 5
-    assert agg["overall"]["low"] == pytest.approx(_wilson_by_hand(3, 5)[0])
+    assert agg["overall"]["lenient"]["rate"] == pytest.approx((1 / 2 + 1) / 2)
+    assert agg["tasks"]["push"]["rate"] == pytest.approx(2 / 3)
     assert agg["failures"] == {"never_reached": 0, "not_done": 0, "not_home": 1, "wrong_object": 1}
+    # With equal counts per command the weighted mean is the pooled rate, with the pooled interval.
+    even = tables.aggregate(recs[:4] + [_rec(pick, 6, True)] + [_rec(push, 7, False)])
+    assert even["overall"]["rate"] == pytest.approx(4 / 6)
+    assert (even["overall"]["low"], even["overall"]["high"]) == pytest.approx(_wilson_by_hand(4, 6))
 
 
 def test_disturbed_counts_only_episodes_where_it_fired():
@@ -95,19 +109,97 @@ def test_files_refuse_overwrite_and_combine_two_runs(tmp_path, capsys):
     with pytest.raises(FileExistsError, match="results already exist"):
         tables.write_results(tmp_path / "a", b)
     saved = json.loads((tmp_path / "a" / "results.json").read_text())
-    assert len(saved["protocols"]["benign"]["episodes"]) == 8
+    assert len(saved["protocols"]["benign"]["episodes"]) == 8 and saved["seed_range"] == "test"
     assert saved["protocols"]["visual"]["aggregate"]["counted"] == 1
     with open(tmp_path / "a" / "results.csv") as f:
         mean = [r for r in csv.DictReader(f) if r["condition"] == "benign" and r["column"] == "mean"]
-    assert mean[0]["k"] == "4" and mean[0]["n"] == "8"
+    assert [(r["measure"], r["k"], r["n"]) for r in mean] == [("strict", "4", "8"), ("lenient", "4", "8")]
+    assert "Success is strict" in (tmp_path / "a" / "results.md").read_text()
 
     rows = tables.combine([tmp_path / "a", tmp_path / "sweep"])
     assert [(r["method"], r["condition"]) for r in rows] == [("tfa", "benign"), ("random", "benign"), ("tfa", "visual")]
     tables.main([str(tmp_path)])
     out = capsys.readouterr().out
     random_row = next(line for line in out.splitlines() if line.startswith("| benign | random | 0.0"))
-    assert random_row.endswith("| 0.0 [0, 49] n=4 | 0.0 [0, 49] n=4 |")  # push mean, mean
+    assert random_row.endswith("| 0.0 [0, 49] n=4 | 0.0 [0, 49] n=4 | 0.0 [0, 49] n=4 |")  # push mean, mean, lenient
     assert out.count("\n| benign |") == 4  # two runs x (success table + failure table)
     (tmp_path / "empty").mkdir()
     with pytest.raises(FileNotFoundError, match="no results.json"):
         tables.combine([tmp_path / "empty"])
+
+
+def test_seed_ranges_are_recorded_and_never_mixed_into_a_test_table(tmp_path, capsys):
+    push = commands_for_task("push")[0].sentence
+    test = tables.results_payload({"benign": [_rec(push, 0, True)]}, {"method": "tfa"})
+    val = tables.results_payload({"benign": [_rec(push, 0, False, seed_range="val")]}, {"method": "tfa"})
+    assert (test["seed_range"], val["seed_range"]) == ("test", "val")
+    with pytest.raises(ValueError, match=r"mix scenes of the seed ranges \['val', 'test'\]"):
+        tables.results_payload({"benign": [_rec(push, 0, True), _rec(push, 1, True, seed_range="val")]}, {})
+    tables.write_results(tmp_path / "run" / "eval", test)
+    tables.write_results(tmp_path / "run" / "rollouts" / "epoch_004", val)  # the callback's checks
+    rows = tables.combine([tmp_path / "run"])  # the val result is left out, loudly
+    assert len(rows) == 1 and rows[0]["seed_range"] == "test" and rows[0]["cells"]["mean"]["rate"] == 1.0
+    assert "WARNING: left out 1 results.json" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="holds val-range results and this is a test table"):
+        tables.combine([tmp_path / "run" / "rollouts" / "epoch_004" / "results.json"])
+    assert tables.combine([tmp_path / "run"], seed_range="val")[0]["seed_range"] == "val"
+    with pytest.raises(ValueError, match="--seeds='testing' is not a seed range"):
+        tables.combine([tmp_path / "run"], seed_range="testing")
+    old = dict(test, format_version=1)
+    (tmp_path / "old.json").write_text(json.dumps(old))
+    with pytest.raises(ValueError, match="format version 1.*rerun the evaluation"):
+        tables.load_results(tmp_path / "old.json")
+
+
+def _run(tmp_path, method, training_seed, outcomes, condition="benign"):
+    """results.json of one training run: ``outcomes[c][e]`` = success of episode e of push command c."""
+    push = [c.sentence for c in commands_for_task("push")]
+    records = [_rec(push[c], e, ok) for c, row in enumerate(outcomes) for e, ok in enumerate(row)]
+    payload = tables.results_payload({condition: records}, {"method": method, "training_seed": training_seed,
+                                                            "ckpt": f"{method}-{training_seed}.ckpt"})
+    tables.write_results(tmp_path / f"{method}-seed{training_seed}", payload)
+
+
+def test_runs_merge_into_the_mean_over_training_seeds_and_a_paired_test(tmp_path, capsys):
+    yes, no = [True] * 10, [False] * 10
+    # tfa: seed 0 succeeds on commands 0-2 (75%), seed 1 on command 0-1 (50%); wo_tfa fails where tfa
+    # fails and also on command 1 of seed 0.
+    _run(tmp_path, "tfa", 0, [yes, yes, yes, no])
+    _run(tmp_path, "tfa", 1, [yes, yes, no, no])
+    _run(tmp_path, "wo_tfa", 0, [yes, no, yes, no])
+    _run(tmp_path, "wo_tfa", 1, [yes, yes, no, no])
+    push = [c.sentence for c in commands_for_task("push")]
+    for copy in ("a", "b"):  # the expert's row of two runs: the same scenes, pooled once
+        tables.write_results(tmp_path / f"expert-{copy}", tables.results_payload(
+            {"benign": [_rec(s, e, True) for s in push for e in range(10)]}, {"method": "expert"}))
+    rows = tables.merge_seeds(tables.combine([tmp_path]))
+    by = {r["method"]: r for r in rows}
+    tfa = by["tfa"]["cells"]
+    assert tfa["mean"]["rate"] == pytest.approx(0.625) and tfa["mean"]["seeds"] == 2
+    assert tfa["mean"]["sd"] == pytest.approx(math.sqrt(2 * 0.125**2))
+    assert tfa["push_blue_box"]["rate"] == 0.5 and tfa["push_red_bowl"]["sd"] == 0.0
+    assert by["expert"]["seeds"] == 1 and by["expert"]["cells"]["mean"]["n"] == 40  # not 80: deduplicated
+    test = tables.paired(rows, "tfa", "wo_tfa", "benign")
+    # Pairs matched by training seed and scene: tfa alone wins the 10 episodes of command 1, seed 0.
+    assert (test["pairs"], test["a_only"], test["b_only"]) == (80, 10, 0)
+    assert test["p"] == pytest.approx(2 * 0.5**10)
+    tables.main([str(tmp_path), "--compare", "tfa", "wo_tfa"])
+    out = capsys.readouterr().out
+    assert "| benign | tfa | " in out and "62.5 ± 17.7 (2 seeds, n=80)" in out
+    assert "| benign | tfa | wo_tfa | 80 | 62.5 | 50.0 | 10 | 0 | 0.00195 |" in out
+    _run(tmp_path / "again", "tfa", 0, [no, no, no, no])  # another result for tfa seed 0
+    with pytest.raises(ValueError, match="two benign results of tfa for training seed/checkpoint 0"):
+        tables.merge_seeds(tables.combine([tmp_path]))
+
+
+def test_the_tables_note_states_the_worlds_wrong_move():
+    assert f"no other object moved more than {100 * WRONG_MOVE:.0f} cm" in tables.SUCCESS_NOTE
+
+
+def test_mcnemar_exact():
+    assert tables.mcnemar([True] * 5, [True] * 5)["p"] == 1.0  # no discordant pair
+    r = tables.mcnemar([True, True, True, False, False, True], [False, False, False, False, True, True])
+    assert (r["a_only"], r["b_only"]) == (3, 1) and r["p"] == pytest.approx(0.625)  # 2 * P(X <= 1), X ~ B(4, 1/2)
+    with pytest.raises(ValueError, match="equal lengths"):
+        tables.mcnemar([True], [True, False])
+    assert range_of(_rec(commands_for_task("pick")[0].sentence, 3, True)["seed"]) == "test"

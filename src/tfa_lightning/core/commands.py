@@ -45,6 +45,19 @@ COLOUR_CLASSES: tuple[str, ...] = tuple(sorted({c for _, c, _ in _TABLE1}))
 # Every scene object of the vocabulary: (colour, object) pairs, task-agnostic.
 SCENE_OBJECTS: tuple[tuple[str, str], ...] = tuple(sorted({(c, o) for _, c, o in _TABLE1}))
 
+# Look-alikes: every scene object's same-colour partner (the dumbbell and the QR box share
+# "black"), one perfect matching, so that adding "the partner of a random object" treats every
+# object alike and a scene never hints at which object its command names.
+_PARTNERS = (
+    (("red", "bowl"), ("red", "bubbles")),
+    (("white", "plate"), ("white", "towel")),
+    (("blue", "box"), ("blue", "ring")),
+    (("black", "dumbbell"), ("black-and-white", "qr box")),
+)
+LOOKALIKE: dict[tuple[str, str], tuple[str, str]] = {
+    **{a: b for a, b in _PARTNERS}, **{b: a for a, b in _PARTNERS}
+}
+
 
 def words(sentence: str) -> list[str]:
     """Lower-case words of a sentence; hyphens split words ("black-and-white")."""
@@ -118,6 +131,12 @@ def commands_for_task(task: str) -> tuple[Command, ...]:
     if task not in TASKS:
         raise ValueError(f"unknown task {task!r}: use one of {', '.join(TASKS)} or 'all'")
     return tuple(c for c in COMMANDS if c.task == task)
+
+
+def task_objects(task: str) -> tuple[tuple[str, str], ...]:
+    """The (colour, object) pairs that commands of ``task`` (or ``all``) name, in SCENE_OBJECTS order."""
+    named = {(c.colour, c.object) for c in commands_for_task(task)}
+    return tuple(o for o in SCENE_OBJECTS if o in named)
 
 
 def tokenize(sentence: str, length: int = MAX_TOKENS) -> np.ndarray:

@@ -30,7 +30,7 @@ import numpy as np
 
 from tfa_lightning.core.commands import Command, parse_command
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: issue 9 scenes (rivals in the push strip, look-alikes) and seed ranges
 STATE_DIM = 8
 TMP_PREFIX = ".tmp-"  # leftovers of killed writers; collect removes them
 META_KEYS = ("format_version", "command", "task", "object", "colour", "seed", "length",

@@ -1,6 +1,7 @@
 """Closed-loop evaluation: many seeded episodes of one policy, in parallel worker processes.
 
-Episodes run on ``eval_seed`` scenes, disjoint from every demonstration seed.
+Episodes run on ``eval_seed`` scenes of the validation or test range (``core.seeds``),
+disjoint from every demonstration seed and from each other.
 Each worker (spawned, one torch thread) builds its env and its policy once and
 runs many episodes through :func:`run_episode`, the loop collection and
 training use too. Results come back in job order (command-major), so the same
@@ -45,7 +46,8 @@ def resolve_commands(commands: str | Sequence[str | Command]) -> list[Command]:
 
 
 def make_jobs(
-    commands: Sequence[Command], episodes_per_command: int, start_seed: int, keep_frames: int, keep_reconstructions: int
+    commands: Sequence[Command], episodes_per_command: int, start_seed: int, keep_frames: int, keep_reconstructions: int,
+    seed_range: str = "test",
 ) -> list[Job]:
     if episodes_per_command < 1:
         raise ValueError(f"episodes_per_command must be >= 1, got {episodes_per_command}")
@@ -54,7 +56,7 @@ def make_jobs(
         index = COMMANDS.index(command)
         for episode in range(episodes_per_command):
             i = len(jobs)
-            jobs.append(Job(command.sentence, eval_seed(start_seed, index, episode),
+            jobs.append(Job(command.sentence, eval_seed(start_seed, index, episode, seed_range),
                             record=i < max(keep_frames, keep_reconstructions), reconstructions=i < keep_reconstructions))
     return jobs
 
@@ -151,15 +153,17 @@ def evaluate(
     keep_reconstructions: int = 0,
     max_steps: int | None = None,
     progress: bool = False,
+    seed_range: str = "test",
 ) -> list[EpisodeResult]:
     """Run ``episodes_per_command`` episodes of every command; results in job order.
 
     ``keep_frames`` / ``keep_reconstructions``: the first N episodes also keep their
     frames (videos) / the generator's x', m' per step (the gorilla figure).
-    ``workers`` <= 1 runs in this process.
+    ``workers`` <= 1 runs in this process. ``seed_range``: ``val`` (choosing, tuning) or ``test``.
     """
     spec = check_spec(policy_spec)
-    jobs = make_jobs(resolve_commands(commands), episodes_per_command, start_seed, keep_frames, keep_reconstructions)
+    jobs = make_jobs(resolve_commands(commands), episodes_per_command, start_seed, keep_frames, keep_reconstructions,
+                     seed_range)
     args = (spec, dict(sim or {}), disturbance, max_steps)
     bar = None
     if progress:

@@ -28,9 +28,10 @@ class EpisodeResult:
 
     command: str
     seed: int
-    success: bool
+    success: bool  # strict: the named object's task done, arm home, no other object moved
     steps: int
     failure: str | None  # None on success, else the phase it failed in (see failure_phase)
+    lenient_success: bool = False  # task done and arm home, whatever else was moved (the paper's rule)
     disturbances: list[dict[str, Any]] = field(default_factory=list)
     info: dict[str, Any] = field(default_factory=dict)  # the last step's info (without arrays)
     frames: np.ndarray | None = None  # uint8 [T, H, W, 3]
@@ -47,6 +48,7 @@ class EpisodeResult:
             "command": self.command,
             "seed": self.seed,
             "success": self.success,
+            "lenient_success": self.lenient_success,
             "steps": self.steps,
             "failure": self.failure,
             "disturbances": self.disturbances,
@@ -77,7 +79,8 @@ _ARRAY_KEYS = ("seg", "state")
 def run_episode(env, policy: Policy, command: Command, seed: int, record: bool = False) -> EpisodeResult:
     """Run ``policy`` on ``command`` in scene ``seed`` until success or the env's step limit.
 
-    Success is OR-ed over steps: the env terminates on success. With ``record``
+    Success (strict) and lenient success are OR-ed over steps: the env terminates on
+    strict success. With ``record``
     the frames, segmentation, states and the actions taken are kept (one entry
     per observed frame, action[t] taken after frame[t]).
     """
@@ -110,6 +113,7 @@ def run_episode(env, policy: Policy, command: Command, seed: int, record: bool =
         success=success,
         steps=steps,
         failure=failure_phase(last),
+        lenient_success=bool(info.get("lenient_success", success)),
         disturbances=list(info.get("disturbances", [])),
         info=last,
     )

@@ -2,7 +2,13 @@
 
 Observation: the camera's RGB frame (uint8 HxWx3). Action: the 8-vector of
 joint targets (7 arm joints in rad, gripper opening in [0, 1]). Reward is 1 on
-the step the episode succeeds (success ends it); the step limit truncates.
+the step the episode succeeds; the step limit truncates.
+
+Success is strict (``world.evaluate``: task done, arm home, no other object moved)
+and ends the episode. Both ``success`` and ``lenient_success`` are OR-ed over steps.
+An episode that pushes the target and knocks a distractor on the way is latched as
+``wrong_object``: it can never succeed strictly and runs on to the step limit, so
+its lenient success (which ends nothing) is still seen.
 """
 
 from __future__ import annotations
@@ -41,7 +47,7 @@ class TabletopEnv(gym.Env):
         self.render_mode = render_mode
         self.world = TabletopWorld(**sim)
         self.max_steps = self.world.max_steps
-        self.disturbances = Disturbances(**dict(disturbance or {}))
+        self.disturbances = Disturbances.from_config(disturbance)
         s = self.world.image_size
         self.observation_space = gym.spaces.Box(0, 255, (s, s, 3), dtype=np.uint8)
         lower, upper = self.world.robot_limits()
@@ -49,7 +55,7 @@ class TabletopEnv(gym.Env):
             np.append(lower, 0.0).astype(np.float32), np.append(upper, 1.0).astype(np.float32), dtype=np.float32
         )
         self._frame: np.ndarray | None = None
-        self._steps, self._success = 0, False
+        self._steps, self._success, self._lenient = 0, False, False
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
@@ -64,7 +70,7 @@ class TabletopEnv(gym.Env):
             raise TypeError(f"options['command'] must be a Command or a sentence, got {type(command).__name__}")
         self.world.reset(command, int(seed))
         self.disturbances.reset(self.world, int(seed))
-        self._steps, self._success = 0, False
+        self._steps, self._success, self._lenient = 0, False, False
         return self._observe()
 
     def step(self, action):
@@ -73,7 +79,7 @@ class TabletopEnv(gym.Env):
         self.disturbances.step(self.world, self._steps)
         obs, info = self._observe()
         reward = float(info["success"] and not self._success)
-        self._success = info["success"]
+        self._success, self._lenient = info["success"], info["lenient_success"]
         return obs, reward, info["success"], self._steps >= self.max_steps and not info["success"], info
 
     def _observe(self) -> tuple[np.ndarray, dict[str, Any]]:
@@ -81,6 +87,7 @@ class TabletopEnv(gym.Env):
         self._frame = rgb
         info = self.world.evaluate()
         info["success"] = bool(info["success"] or self._success)
+        info["lenient_success"] = bool(info["lenient_success"] or self._lenient)
         info.update(
             step=self._steps, state=self.world.state(), seg=seg,
             disturbances=[dict(e) for e in self.disturbances.events],

@@ -5,6 +5,11 @@ target's left side, lower, push to the right (the camera's +u), lift, return
 home. Waypoints, heights and speeds get a small seeded jitter, so demonstrations
 vary but are a function of the scene seed only. The expert reads the world's true
 state and ignores the frame it is given.
+
+``blind=True`` is the command-blind floor: the same expert, knowing everything but
+the command, acts on one of the scene's candidates (``world.candidates``: the
+objects a command of this task could have named) drawn at random from the scene
+seed, so it succeeds in about 1 / len(candidates) of the scenes.
 """
 
 from __future__ import annotations
@@ -16,7 +21,7 @@ import pybullet as p
 
 from tfa_lightning.core.commands import Command
 from tfa_lightning.sim.robot import HOME_JOINTS
-from tfa_lightning.sim.world import TABLE_Z, TabletopWorld
+from tfa_lightning.sim.world import TABLE_Z, SceneObject, TabletopWorld
 
 
 @dataclass
@@ -42,11 +47,14 @@ def _half_turn(yaw: float) -> float:
 class ScriptedExpert:
     """``reset(command)``, ``act(frame) -> float32[8]``; deterministic given the scene seed."""
 
-    def __init__(self, env, speed: tuple[float, float] = (0.22, 0.30), jitter: float = 0.004) -> None:
+    def __init__(self, env, speed: tuple[float, float] = (0.22, 0.30), jitter: float = 0.004,
+                 blind: bool = False) -> None:
         self.env = env
         self.speed = speed
         self.jitter = jitter
+        self.blind = bool(blind)
         self.command: Command | None = None
+        self.goal: SceneObject | None = None  # the object acted on: the target, or a blind guess
         self._plan: list[Segment] | None = None
 
     @property
@@ -83,6 +91,10 @@ class ScriptedExpert:
         if self.command is None or w.command != self.command:
             raise RuntimeError("ScriptedExpert.reset(command) must name the command the env was reset with")
         self._rng = np.random.default_rng(np.random.SeedSequence([w.seed, 2]))
+        self.goal = w.target
+        if self.blind:  # its own stream: the motion jitter is the same as the sighted expert's
+            guess = np.random.default_rng(np.random.SeedSequence([w.seed, 3])).integers(len(w.candidates))
+            self.goal = w.candidates[int(guess)]
         self._plan = self._pick_plan() if self.command.task == "pick" else self._push_plan()
         self._pos, self._yaw, self._grip = w.home_ee.copy(), 0.0, 1.0
         self._q = HOME_JOINTS.copy()
@@ -111,7 +123,7 @@ class ScriptedExpert:
 
     def _pick_plan(self) -> list[Segment]:
         w = self.world
-        t = w.target
+        t = self.goal
         pos = w.position(t.uid)
         yaw = _half_turn(w.yaw(t.uid) + t.spec.grasp_yaw)
         grasp = np.array([pos[0], pos[1], TABLE_Z + max(t.spec.grasp_height, 0.012)]) + self._j() * [1, 1, 0.3]
@@ -129,7 +141,7 @@ class ScriptedExpert:
 
     def _push_plan(self) -> list[Segment]:
         w = self.world
-        t = w.target
+        t = self.goal
         pos = w.position(t.uid)
         right = w.right
         z = TABLE_Z + 0.017 + self._rng.uniform(0, 0.004)

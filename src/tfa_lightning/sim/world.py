@@ -1,5 +1,13 @@
 """The tabletop world: a Panda beside a table with the command's target and 1..3 distractors.
 
+Scenes are built so that only the command tells which object is meant (``draw_objects``):
+a push target starts in the left strip, and in most scenes (``push_crowding``) one or two
+other push objects start there too, each with a clear path to the right, at other depths;
+pick objects all stand in one area. Same-colour look-alikes are frequent (``lookalike``).
+The objects that could be the target (``world.candidates``) are treated exactly alike, so
+an expert that picks one of them at random (the command-blind floor) succeeds in about
+1 / len(candidates) of the scenes.
+
 One physics client per world (several worlds can live in one process). Every
 reset rebuilds the simulation from scratch, so a scene and everything that
 happens in it depend only on (command, seed, actions), never on earlier
@@ -21,7 +29,7 @@ import pybullet as p
 import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
 
-from tfa_lightning.core.commands import SCENE_OBJECTS, Command
+from tfa_lightning.core.commands import LOOKALIKE, SCENE_OBJECTS, Command, task_objects
 from tfa_lightning.sim.camera import Camera
 from tfa_lightning.sim.objects import SPECS, ObjectSpec, make_object
 from tfa_lightning.sim.robot import FINGER_JOINTS, Panda
@@ -31,11 +39,16 @@ TABLE_CENTER = (0.35, 0.0)
 TABLE_HALF = (0.7, 0.7)  # the robot stands on it too: no floor in view
 HAND_LINK = 8
 # Where objects may stand (x, y ranges in m): inside the camera's view and the arm's reach.
-AREA = ((0.30, 0.68), (-0.23, 0.23))
-PICK_AREA = ((0.40, 0.58), (-0.12, 0.12))
-PUSH_AREA = ((0.40, 0.58), (-0.17, -0.09))  # left part, so the push to the right stays in view
-PUSH_CLEAR_BEHIND = 0.09  # room left of a push target for the gripper
-PUSH_CLEAR_AHEAD = 0.30  # room right of a push target for its path
+AREA = ((0.30, 0.68), (-0.23, 0.23))  # pick scenes: every object, the target among them
+PICK_AREA = ((0.40, 0.58), (-0.12, 0.12))  # where the "take" disturbance puts a pick target back
+# Push scenes: the target and its rivals start in the left strip (deep enough for three paths
+# side by side); everything else stands right of it, off every path.
+PUSH_STRIP = ((0.32, 0.66), (-0.20, -0.12))
+PUSH_REST = ((0.28, 0.68), (-0.04, 0.28))
+PUSH_CLEAR_BEHIND = 0.09  # room left of a push object for the gripper
+PUSH_CLEAR_AHEAD = 0.30  # room right of a push object for its path
+PUSH_STRIP_MAX = 3  # objects in the strip at most (three paths fill its depth)
+OBJECT_GAP = 0.05  # free space between any two objects: room for open fingers around either
 LIFT_HEIGHT = 0.10  # pick success: target this far above the table
 PUSH_DISTANCE = 0.15  # push success: target moved this far to the right
 REACH_DISTANCE = 0.02  # "reached": some part of the hand this close to the target
@@ -67,6 +80,8 @@ class TabletopWorld:
         home_tolerance: float = 0.05,
         grasp_assist: bool = False,
     ) -> None:
+        push_crowding: float = 0.75,
+        lookalike: float = 0.5,
         if physics_hz % control_hz:
             raise ValueError(f"sim.physics_hz={physics_hz} must be a multiple of sim.control_hz={control_hz}")
         lo, hi = (int(v) for v in n_distractors)
@@ -83,6 +98,10 @@ class TabletopWorld:
         self.bc = BulletClient(p.GUI if gui else p.DIRECT)
         self.bc.setAdditionalSearchPath(pybullet_data.getDataPath())
         probe = Panda(self.bc)
+        for key, value in (("push_crowding", push_crowding), ("lookalike", lookalike)):
+            if not 0.0 <= float(value) <= 1.0:
+                raise ValueError(f"sim.{key}={value!r}: use a probability in [0, 1]")
+        self.push_crowding, self.lookalike = float(push_crowding), float(lookalike)
         self._limits = (probe.lower.copy(), probe.upper.copy())
         self.bc.resetSimulation()
         self.camera = Camera(self.bc, self.image_size, renderer)
@@ -97,6 +116,7 @@ class TabletopWorld:
         self._wrong = False
         self.steps = 0
 
+        self.candidates: list[SceneObject] = []  # the objects that could be the target (target included)
     # ----------------------------------------------------------------- scene
     def reset(self, command: Command, seed: int) -> None:
         """Build the scene of (command, seed): arm at home, target and distractors on the table."""
@@ -120,13 +140,11 @@ class TabletopWorld:
         self.command, self.seed = command, int(seed)
         self._grasp, self._wrong, self.ghosts, self.steps = None, False, set(), 0
         rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0]))
-        others = [o for o in SCENE_OBJECTS if o != (command.colour, command.object)]
-        n = int(rng.integers(self.n_distractors[0], self.n_distractors[1] + 1))
-        picks = [others[i] for i in rng.choice(len(others), size=n, replace=False)]
-        poses = self._sample_poses(command, picks, rng)
+        keys, n_strip, candidates = draw_objects(command, rng, self.n_distractors, self.push_crowding, self.lookalike)
+        poses = place_objects(command, keys, n_strip, rng)
         objs = [
             SceneObject(c, o, make_object(bc, c, o, [x, y, TABLE_Z], yaw), SPECS[(c, o)], np.array([x, y, TABLE_Z]))
-            for (c, o), (x, y, yaw) in zip([(command.colour, command.object)] + picks, poses)
+            for (c, o), (x, y, yaw) in zip(keys, poses)
         ]
         self.target, self.distractors = objs[0], objs[1:]
         for _ in range(self.substeps):  # let contacts settle before the first frame
@@ -136,38 +154,7 @@ class TabletopWorld:
         self.home_ee = self.robot.ee_pose()[0]
         self._labels: dict[int, int] = {self.robot.uid: 1, self.target.uid: 2}
         self._labels.update({d.uid: 3 + i for i, d in enumerate(self.distractors)})
-
-    def _sample_poses(self, command: Command, picks, rng) -> list[tuple[float, float, float]]:
-        """Non-overlapping (x, y, yaw): target first, then distractors, a push target's path kept clear."""
-        spec_t = SPECS[(command.colour, command.object)]
-        (x0, x1), (y0, y1) = PUSH_AREA if command.task == "push" else PICK_AREA
-        poses = [(rng.uniform(x0, x1), rng.uniform(y0, y1), rng.uniform(-np.pi, np.pi))]
-        radii = [spec_t.radius]
-        for key in picks:
-            r = SPECS[key].radius
-            for _ in range(1000):
-                x, y = rng.uniform(*AREA[0]), rng.uniform(*AREA[1])
-                if self._clear(command, poses, radii, x, y, r):
-                    break
-            else:
-                raise RuntimeError(f"could not place {key} in the scene of {command.sentence!r}")
-            poses.append((x, y, rng.uniform(-np.pi, np.pi)))
-            radii.append(r)
-        return poses
-
-    def _clear(self, command, poses, radii, x, y, r) -> bool:
-        # Margins leave room for the fingers around the target and between objects.
-        for (px, py, _), pr in zip(poses, radii):
-            if np.hypot(x - px, y - py) < r + pr + 0.03:
-                return False
-        tx, ty, _ = poses[0]
-        if np.hypot(x - tx, y - ty) < r + radii[0] + 0.05:
-            return False
-        if command.task == "push":  # the swept corridor along +y (the camera's right, see camera.py)
-            along = y - ty
-            if -radii[0] - PUSH_CLEAR_BEHIND - r < along < PUSH_CLEAR_AHEAD + r and abs(x - tx) < max(radii[0], 0.035) + r + 0.025:
-                return False
-        return True
+        self.candidates = [o for o in objs if (o.colour, o.name) in candidates]
 
     # --------------------------------------------------------------- control
     def apply_action(self, action: np.ndarray) -> None:
@@ -274,7 +261,12 @@ class TabletopWorld:
         )
 
     def evaluate(self) -> dict[str, Any]:
-        """The success test and the task's phase, read from the true state."""
+        """The success test and the task's phase, read from the true state.
+
+        ``success`` is strict: the named object's task done, the arm home and no other
+        object moved more than ``WRONG_MOVE`` (or held) so far in the episode;
+        ``lenient_success`` ignores the other objects (the paper's rule).
+        """
         task = self.command.task
         done = self.lift_height() >= LIFT_HEIGHT if task == "pick" else self.push_progress() >= PUSH_DISTANCE
         at_home = bool(np.linalg.norm(self.ee_position() - self.home_ee) <= self.home_tolerance)
@@ -286,7 +278,8 @@ class TabletopWorld:
         else:
             phase = "push" if reached or self.push_progress() > 0.02 else "approach"
         return {
-            "success": bool(done and at_home),
+            "success": bool(done and at_home and not self._wrong),
+            "lenient_success": bool(done and at_home),
             "task_done": bool(done),
             "at_home": at_home,
             "reached": bool(reached),
@@ -315,3 +308,89 @@ class TabletopWorld:
     def close(self) -> None:
         self.camera.close()
         self.bc.disconnect()
+
+
+# ------------------------------------------------------------------- scenes
+def draw_objects(command: Command, rng: np.random.Generator, n_distractors: tuple[int, int],
+                 push_crowding: float, lookalike: float) -> tuple[list[tuple[str, str]], int, set[tuple[str, str]]]:
+    """(objects, n_strip, candidates): the scene's (colour, object) pairs, target first; push:
+    the first ``n_strip`` stand in the start strip; candidates: those a command could have named.
+
+    Every step treats the target like the other candidates, so the scene alone never says
+    which of them the command names. Push: in ``push_crowding`` of the scenes one or two
+    rivals, other push objects drawn uniformly, share the strip; the look-alike is the
+    partner of a uniformly drawn strip object (never a push object itself). Pick: a scene is
+    drawn without looking at the command (a uniform set of objects, plus the partner of one
+    of them with probability ``lookalike``) until it holds the target; since the look-alike
+    pairs are one matching, every object is equally likely to be in a drawn scene.
+    """
+    target = (command.colour, command.object)
+    lo, hi = n_distractors
+    n = int(rng.integers(lo, hi + 1))
+    if command.task == "push":
+        named = [o for o in task_objects("push") if o != target]
+        n_rivals = min(int(rng.integers(1, 3)) if rng.random() < push_crowding else 0, hi)
+        strip = [target] + [named[i] for i in rng.choice(len(named), size=n_rivals, replace=False)]
+        candidates = set(strip)
+        others: list[tuple[str, str]] = []
+        if rng.random() < lookalike and len(strip) - 1 < hi:
+            partner = LOOKALIKE[strip[int(rng.integers(len(strip)))]]
+            (strip if len(strip) < PUSH_STRIP_MAX else others).append(partner)
+        used = len(strip) - 1 + len(others)
+        free = [o for o in SCENE_OBJECTS if o not in strip + others]
+        others += [free[i] for i in rng.choice(len(free), size=max(0, n - used), replace=False)]
+        return strip + others, len(strip), candidates
+    while True:  # each draw holds the target with probability >= 1/8
+        size = 1 + n
+        drawn = [SCENE_OBJECTS[i] for i in rng.choice(len(SCENE_OBJECTS), size=size, replace=False)]
+        if rng.random() < lookalike and size < 1 + hi:
+            partner = LOOKALIKE[drawn[int(rng.integers(size))]]
+            if partner not in drawn:
+                drawn.append(partner)
+        if target in drawn:
+            break
+        n = int(rng.integers(lo, hi + 1))
+    drawn.remove(target)
+    keys = [target] + drawn
+    return keys, 0, {o for o in keys if o in task_objects("pick")}
+
+
+def place_objects(command: Command, keys: list[tuple[str, str]], n_strip: int,
+                  rng: np.random.Generator) -> list[tuple[float, float, float]]:
+    """Non-overlapping (x, y, yaw) for ``keys``; push: the strip's objects each with a clear path.
+
+    Objects are placed in a random order (the target is not always the first, freest one);
+    a layout that does not fit is drawn again from the next random numbers.
+    """
+    push = command.task == "push"
+    radii = [SPECS[k].radius for k in keys]
+    for _ in range(200):
+        poses: dict[int, tuple[float, float, float]] = {}
+        order = [int(i) for i in rng.permutation(n_strip)] + [int(i) for i in rng.permutation(range(n_strip, len(keys)))]
+        for i in order:
+            (x0, x1), (y0, y1) = (PUSH_STRIP if i < n_strip else PUSH_REST) if push else AREA
+            for _ in range(300):
+                x, y = rng.uniform(x0, x1), rng.uniform(y0, y1)
+                if _clear(poses, radii, n_strip, i, x, y):
+                    poses[i] = (x, y, rng.uniform(-np.pi, np.pi))
+                    break
+            else:
+                break
+        if len(poses) == len(keys):
+            return [poses[i] for i in range(len(keys))]
+    raise RuntimeError(f"could not place {len(keys)} objects for {command.sentence!r}: "
+                       "use fewer distractors (sim.n_distractors)")
+
+
+def _clear(poses, radii, n_strip: int, i: int, x: float, y: float) -> bool:
+    """Object ``i`` at (x, y) keeps its gap to every placed object and stays off every strip object's path."""
+    for j, (px, py, _) in poses.items():
+        if np.hypot(x - px, y - py) < radii[i] + radii[j] + OBJECT_GAP:
+            return False
+        # A strip object's path runs along +y (the camera's right, see camera.py): the corridor
+        # it is pushed through and the gripper's room behind it.
+        for (ax, ay, a), (bx, by, b) in (((px, py, j), (x, y, i)), ((x, y, i), (px, py, j))):
+            if a < n_strip and (-radii[a] - PUSH_CLEAR_BEHIND - radii[b] < by - ay < PUSH_CLEAR_AHEAD + radii[b]
+                                and abs(bx - ax) < max(radii[a], 0.035) + radii[b] + 0.025):
+                return False
+    return True
