@@ -72,10 +72,10 @@ def busy_warning(before: dict[str, Any]) -> str | None:
     return None
 
 
-def finish(result: dict[str, Any], before: dict[str, Any], started: float) -> None:
-    """Print the busy-machine warning (if any) and the final JSON line: ``result`` plus the command,
-    the machine (load before and after) and the benchmark's wall time."""
-    warning = busy_warning(before)
+def finish(result: dict[str, Any], before: dict[str, Any], started: float, timed: bool = True) -> None:
+    """Print the busy-machine warning (timed benchmarks) and the final JSON line: ``result`` plus the
+    command, the machine (load before and after) and the benchmark's wall time."""
+    warning = busy_warning(before) if timed else None
     if warning:
         print(warning)
     result = {**result, "command": " ".join([os.path.basename(sys.executable), *sys.argv]),

@@ -1,49 +1,56 @@
 """Which loss terms steer the policy's encoder, and how good its actions are against two baselines.
 
-    python benchmarks/probe_encoder_gradients.py CKPT [--data data/push_cpu] [--mask-dir DIR]
+    python benchmarks/probe_encoder_gradients.py CKPT [--data data/push_cpu] [--mask-dir DIR] [--scale cpu]
 
 Over a few training batches of the checkpoint's dataset: the mean norm of each L_G term's gradient on
 the encoder's parameters alone (weighted as in training). On the validation split: the action
 error (mean squared, joint units) of always predicting the mean target and of copying the
 current joints, the figures the policy's ``val/action_mse`` is read against. The README's
-L_GD finding came from this on a ``loss_weights.gd = 1`` checkpoint. The last line is JSON.
+L_GD finding came from this on a ``loss_weights.gd = 1`` checkpoint. The training windows are
+built as train.py builds them at ``--scale`` (conf/data: batch size, window, subsample, window
+stride; the target offset from the checkpoint's data_info). The last line is JSON.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
 import torch
+from _bench import finish, machine
+from bench_train_step import train_config
 
 from tfa_lightning.lit.datamodule import EpisodeDataModule
-from tfa_lightning.lit.policy import LitPolicy
+from tfa_lightning.rollout.policies import load_policy_checkpoint
 
 
 def main() -> None:
+    started, before = time.perf_counter(), machine()
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("ckpt")
     ap.add_argument("--data", default="data/push_cpu")
     ap.add_argument("--batches", type=int, default=8, help="training batches the gradient norms are averaged over")
     ap.add_argument("--mask-dir", default=None, help="the mask cache (default: the only one under DATA/masks)")
+    ap.add_argument("--scale", default="cpu", help="conf/scale/* the checkpoint was trained at (its windows)")
     args = ap.parse_args()
     torch.manual_seed(0)
-    ckpt = torch.load(args.ckpt, map_location="cpu", weights_only=True)
-    module = LitPolicy(**ckpt["hyper_parameters"])
-    module.load_state_dict(ckpt["state_dict"])
-    module.train()
-    info = ckpt["hyper_parameters"]["data_info"]
+    module = load_policy_checkpoint(args.ckpt).train()  # the one safe reader; clear errors for a wrong file
+    info = module.hparams["data_info"]
     offset = int(info.get("target_offset", 1))
+    with tempfile.TemporaryDirectory() as tmp:
+        data = train_config([f"scale={args.scale}"], tmp).data
     mask_dir = args.mask_dir
     if module.cfg["use_masks"] and mask_dir is None:
         caches = sorted((Path(args.data) / "masks").glob("*"))
         if len(caches) != 1:
             raise SystemExit(f"{args.data}/masks has {len(caches)} mask caches: pick one with --mask-dir")
         mask_dir = caches[0]
-    dm = EpisodeDataModule(args.data, mode="windows", batch_size=16, window=16, subsample=1, mask_dir=mask_dir,
-                           target_offset=offset, window_stride=4)
+    dm = EpisodeDataModule(args.data, mode="windows", batch_size=int(data.batch_size), window=int(data.window),
+                           subsample=int(data.subsample), mask_dir=mask_dir, target_offset=offset,
+                           window_stride=data.window_stride)
     dm.setup()
 
     encoder = list(module.encoder.parameters())
@@ -69,9 +76,10 @@ def main() -> None:
     s, a = np.concatenate(states), np.concatenate(targets)
     mean_mse, copy_mse = float(((a - a.mean(0)) ** 2).mean()), float(((a - s) ** 2).mean())
     print(f"val action error of the mean target: {mean_mse:.4f}; of copying the current joints: {copy_mse:.4f}")
-    print(json.dumps({"probe": "encoder_gradients", "ckpt": args.ckpt, "gd_weight": module.weights["gd"],
-                      "encoder_grad_norm": grads, "mean_action_mse": round(mean_mse, 4),
-                      "copy_state_mse": round(copy_mse, 4)}))
+    finish({"benchmark": "encoder_gradients", "ckpt": args.ckpt, "data": args.data, "scale": args.scale,
+            "model": module.cfg["name"], "gd_weight": module.weights["gd"], "batches": len(next(iter(norms.values()))),
+            "encoder_grad_norm": grads, "mean_action_mse": round(mean_mse, 4), "copy_state_mse": round(copy_mse, 4)},
+           before, started, timed=False)
 
 
 if __name__ == "__main__":

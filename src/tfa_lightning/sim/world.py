@@ -79,9 +79,9 @@ class TabletopWorld:
         n_distractors: tuple[int, int] | list[int] = (1, 3),
         home_tolerance: float = 0.05,
         grasp_assist: bool = False,
-    ) -> None:
         push_crowding: float = 0.75,
         lookalike: float = 0.5,
+    ) -> None:
         if physics_hz % control_hz:
             raise ValueError(f"sim.physics_hz={physics_hz} must be a multiple of sim.control_hz={control_hz}")
         lo, hi = (int(v) for v in n_distractors)
@@ -93,15 +93,15 @@ class TabletopWorld:
         self.substeps = self.physics_hz // self.control_hz
         self.max_steps = int(max_steps)
         self.n_distractors = (lo, hi)
+        for key, value in (("push_crowding", push_crowding), ("lookalike", lookalike)):
+            if not 0.0 <= float(value) <= 1.0:
+                raise ValueError(f"sim.{key}={value!r}: use a probability in [0, 1]")
+        self.push_crowding, self.lookalike = float(push_crowding), float(lookalike)
         self.home_tolerance = float(home_tolerance)
         self.grasp_mode = "assist" if grasp_assist else "friction"
         self.bc = BulletClient(p.GUI if gui else p.DIRECT)
         self.bc.setAdditionalSearchPath(pybullet_data.getDataPath())
         probe = Panda(self.bc)
-        for key, value in (("push_crowding", push_crowding), ("lookalike", lookalike)):
-            if not 0.0 <= float(value) <= 1.0:
-                raise ValueError(f"sim.{key}={value!r}: use a probability in [0, 1]")
-        self.push_crowding, self.lookalike = float(push_crowding), float(lookalike)
         self._limits = (probe.lower.copy(), probe.upper.copy())
         self.bc.resetSimulation()
         self.camera = Camera(self.bc, self.image_size, renderer)
@@ -111,12 +111,12 @@ class TabletopWorld:
         self.robot: Panda | None = None
         self.target: SceneObject | None = None
         self.distractors: list[SceneObject] = []
+        self.candidates: list[SceneObject] = []  # the objects that could be the target (target included)
         self.ghosts: set[int] = set()
         self._grasp: tuple[int, int] | None = None  # (constraint id, object uid)
         self._wrong = False
         self.steps = 0
 
-        self.candidates: list[SceneObject] = []  # the objects that could be the target (target included)
     # ----------------------------------------------------------------- scene
     def reset(self, command: Command, seed: int) -> None:
         """Build the scene of (command, seed): arm at home, target and distractors on the table."""
@@ -147,6 +147,7 @@ class TabletopWorld:
             for (c, o), (x, y, yaw) in zip(keys, poses)
         ]
         self.target, self.distractors = objs[0], objs[1:]
+        self.candidates = [o for o in objs if (o.colour, o.name) in candidates]
         for _ in range(self.substeps):  # let contacts settle before the first frame
             bc.stepSimulation()
         for o in objs:
@@ -154,7 +155,6 @@ class TabletopWorld:
         self.home_ee = self.robot.ee_pose()[0]
         self._labels: dict[int, int] = {self.robot.uid: 1, self.target.uid: 2}
         self._labels.update({d.uid: 3 + i for i, d in enumerate(self.distractors)})
-        self.candidates = [o for o in objs if (o.colour, o.name) in candidates]
 
     # --------------------------------------------------------------- control
     def apply_action(self, action: np.ndarray) -> None:
