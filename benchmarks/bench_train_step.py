@@ -147,12 +147,12 @@ def run_lightning(overrides: list[str], batches: list, warmup: int) -> dict:
         clock: dict = {}
         trainer: pl.Trainer = instantiate(cfg.trainer, logger=loggers or False, callbacks=[_Start(clock, warmup), *callbacks])
         module = new_module(cfg)
-        t0 = time.perf_counter()
         trainer.fit(module, train_dataloaders=DataLoader(batches, batch_size=None))
-        total = time.perf_counter() - t0
+        if not isinstance(trainer.callbacks[0], _Start):
+            raise SystemExit(f"the clock callback is not the first of {trainer.callbacks}: the timings would miss hooks")
         logged = logged_keys(loggers)
         return {"per_batch": (clock["end"] - clock["start"]) / (len(batches) - warmup), "epoch_end_s": clock["epoch_end"],
-                "fit_s": total, "callbacks": [type(c).__name__ for c in trainer.callbacks if not isinstance(c, _Start)],
+                "callbacks": [type(c).__name__ for c in trainer.callbacks if not isinstance(c, _Start)],
                 "loggers": [type(lg).__name__ for lg in trainer.loggers], "logged": logged,
                 "log_every_n_steps": trainer.log_every_n_steps, "batches_seen": int(module.batches_seen),
                 "weights": flat_weights(module)}

@@ -1,0 +1,52 @@
+"""The benchmarks compare like with like: paired rounds alternate their order, and the
+scripts' own equality checks (same weights, same end state) hold on a smoke run."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
+sys.path.insert(0, str(BENCH))
+
+from _bench import paired_rounds, spread  # noqa: E402
+
+
+def test_paired_rounds_alternate_which_side_runs_first():
+    ran: list[str] = []
+    sides = {name: (lambda name=name: ran.append(name) or len(ran)) for name in ("a", "b")}
+    values, orders = paired_rounds(sides, 4, lambda r, name, v: name)
+    assert orders == [["a", "b"], ["b", "a"], ["a", "b"], ["b", "a"]]
+    assert ran == ["a", "b", "b", "a", "a", "b", "b", "a"]
+    assert values == {"a": [1, 4, 5, 8], "b": [2, 3, 6, 7]}  # each side's values in round order
+
+
+def test_spread_is_median_and_quartiles_over_rounds():
+    s = spread([1.0, 4.0, 2.0, 3.0, 10.0])
+    assert (s["median"], s["min"], s["max"], s["q1"], s["q3"]) == (3.0, 1.0, 10.0, 2.0, 4.0)
+    assert s["per_round"] == [1.0, 4.0, 2.0, 3.0, 10.0]
+    assert spread([1.5])["median"] == spread([1.5])["q3"] == 1.5
+
+
+def _run(script: str, *args: str) -> dict:
+    out = subprocess.run([sys.executable, str(BENCH / script), "--quick", "--rounds", "2", *args],
+                         capture_output=True, text=True, timeout=600, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.slow
+def test_train_step_sides_make_identical_updates():
+    r = _run("bench_train_step.py")
+    assert r["same_batches_seen"] and r["max_weight_diff"] == 0.0
+    assert "rollout" in r["left_out"] and r["loggers"] and "ModelCheckpoint" in r["callbacks"]
+    assert r["order"] == [["lightning", "plain"], ["plain", "lightning"]] and len(r["ratio"]["per_round"]) == 2
+
+
+@pytest.mark.slow
+def test_env_step_bare_side_ends_in_the_envs_state():
+    r = _run("bench_env_step.py")
+    assert r["same_end_state"] and r["steps"] == 20 and len(r["ratio"]["per_round"]) == 2
