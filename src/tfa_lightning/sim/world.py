@@ -31,6 +31,7 @@ from pybullet_utils.bullet_client import BulletClient
 
 from tfa_lightning.core.commands import LOOKALIKE, SCENE_OBJECTS, Command, task_objects
 from tfa_lightning.sim.camera import Camera
+from tfa_lightning.sim.factors import DISTRACTORS, TABLE_RGBA, SceneFactors
 from tfa_lightning.sim.objects import SPECS, ObjectSpec, make_object
 from tfa_lightning.sim.robot import FINGER_JOINTS, Panda
 
@@ -79,12 +80,16 @@ class TabletopWorld:
         n_distractors: tuple[int, int] | list[int] = (1, 3),
         home_tolerance: float = 0.05,
         grasp_assist: bool = False,
+        factors: list[str] | tuple[str, ...] = (),
         push_crowding: float = 0.75,
         lookalike: float = 0.5,
     ) -> None:
         if physics_hz % control_hz:
             raise ValueError(f"sim.physics_hz={physics_hz} must be a multiple of sim.control_hz={control_hz}")
         lo, hi = (int(v) for v in n_distractors)
+        self.factors = SceneFactors(factors)  # held-out scene factors (sim/factors.py); none in training
+        if "distractors" in self.factors.names:
+            lo, hi = DISTRACTORS
         if not 0 <= lo <= hi <= len(SCENE_OBJECTS) - 1:
             raise ValueError(f"sim.n_distractors={list(n_distractors)}: use [lo, hi] with 0 <= lo <= hi <= 7")
         self.image_size = int(image_size)
@@ -131,10 +136,12 @@ class TabletopWorld:
         half = [TABLE_HALF[0], TABLE_HALF[1], 0.3]
         table = bc.createMultiBody(
             0, bc.createCollisionShape(p.GEOM_BOX, halfExtents=half),
-            bc.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=(0.47, 0.41, 0.34, 1.0)),
+            bc.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=TABLE_RGBA),
             basePosition=[TABLE_CENTER[0], TABLE_CENTER[1], TABLE_Z - 0.3],
         )
         bc.changeDynamics(table, -1, lateralFriction=0.5)
+        self.factor_values = self.factors.draw(seed)  # {} without factors: the nominal view, light and table
+        self.factors.apply_view(self, table, self.factor_values)
         self.robot = Panda(bc, (0.0, 0.0, TABLE_Z))
         self.robot.reset()
         self.command, self.seed = command, int(seed)
