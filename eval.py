@@ -3,7 +3,9 @@
 Runs the benign protocol and, when ``disturbance`` is not ``none``, the same
 scenes with the disturbance (only episodes in which it fired count), and
 writes results.json / results.md / results.csv into the run folder.
-``policy=expert|random`` gives Table 1's ceiling and floor through the same runner.
+``policy=expert|blind_expert|random`` gives Table 1's ceiling and floors through the same
+runner (blind_expert: the expert acting on a random candidate object, knowing all but the command).
+Scenes come from the test seed range (``seed_range=val`` for tuning: ``core.seeds``).
 """
 
 from __future__ import annotations
@@ -19,10 +21,10 @@ def policy_under_test(cfg: DictConfig) -> tuple[dict, dict]:
     from tfa_lightning.rollout.policies import read_policy_checkpoint
 
     if (cfg.ckpt is None) == (cfg.policy is None):
-        raise ValueError("give exactly one of ckpt=PATH (a trained policy) or policy=expert|random")
+        raise ValueError("give exactly one of ckpt=PATH (a trained policy) or policy=expert|blind_expert|random")
     if cfg.policy is not None:
-        if cfg.policy not in ("expert", "random"):
-            raise ValueError(f"policy={cfg.policy!r}: use expert or random (or ckpt=PATH)")
+        if cfg.policy not in ("expert", "blind_expert", "random"):
+            raise ValueError(f"policy={cfg.policy!r}: use expert, blind_expert or random (or ckpt=PATH)")
         spec = {"kind": cfg.policy, "mode": cfg.random_mode}
         return spec, {"method": cfg.policy, "task": "push"}
     path = Path(hydra.utils.to_absolute_path(cfg.ckpt))
@@ -30,7 +32,7 @@ def policy_under_test(cfg: DictConfig) -> tuple[dict, dict]:
     spec = {"kind": "checkpoint", "path": str(path), "sample": cfg.sample}
     task = hp["model"].get("task") or hp["data_info"].get("task")
     return spec, {"method": hp["model"]["name"], "ckpt": str(path), "task": task,
-                  "image_size": hp["data_info"].get("image_size")}
+                  "image_size": hp["data_info"].get("image_size"), "training_seed": hp["model"].get("training_seed")}
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="eval")
@@ -56,7 +58,8 @@ def main(cfg: DictConfig) -> float:
         protocols[choice] = OmegaConf.to_container(cfg.disturbance, resolve=True)
     meta.update(task=task)
     payload = run_protocols(spec, meta, commands, sim, protocols, out, episodes=cfg.episodes,
-                            start_seed=cfg.start_seed, workers=cfg.workers, n_videos=cfg.n_videos)
+                            start_seed=cfg.start_seed, workers=cfg.workers, n_videos=cfg.n_videos,
+                            seed_range=cfg.seed_range)
     print(tables.markdown(tables.table_rows(payload)), end="")
     print(f"results: {out / 'results.json'}")
     return overall_rate(payload)

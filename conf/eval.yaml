@@ -1,5 +1,5 @@
-# python eval.py ckpt=PATH [disturbance=visual] [episodes=N] [workers=W]
-# python eval.py policy=expert|random          (the ceiling and the floor, same runner and seeds)
+# python eval.py ckpt=PATH [disturbance=visual] [factors=all] [episodes=N] [workers=W]
+# python eval.py policy=expert|blind_expert|random   (the ceiling and the floors, same runner and seeds)
 # python eval.py -m ckpt=a.ckpt,b.ckpt          then: python -m tfa_lightning.report.tables multirun/eval
 defaults:
   - scale: cpu
@@ -9,11 +9,13 @@ defaults:
   - _self_
 
 ckpt: null           # a policy checkpoint (train.py writes them under <run>/checkpoints/)
-policy: null         # instead of ckpt: expert | random
+policy: null         # instead of ckpt: expert | blind_expert (knows all but the command) | random
 random_mode: uniform # random policy: uniform joint targets, or "walk" around home
 sample: null         # checkpoint policy: true = sample the MDN, false = most probable mean, null = as trained
 episodes: ${scale.eval_episodes}   # per command
-start_seed: 0        # evaluation seeds eval_seed(start_seed, command, episode), never training seeds
+start_seed: 0        # evaluation seeds eval_seed(start_seed, command, episode, seed_range), never training seeds
+seed_range: test     # test: reported numbers; val: tuning (the range train.py's rollout checks choose on)
+factors: []          # held-out scene factors, one protocol each: light | table | camera | distractors, or all (sim/factors.py)
 workers: 2
 n_videos: 2          # episodes per protocol kept as mp4 (and, disturbed, for the gorilla figure)
 out: null            # default: the Hydra run folder

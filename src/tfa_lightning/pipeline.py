@@ -236,7 +236,8 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         window_stride=cfg.data.window_stride,
     )
     dm.setup("fit")
-    model_cfg = dict(plain(cfg.model), task=cfg.task.name)  # eval.py reads the task from the checkpoint
+    # eval.py reads the task and the training seed (tables merge over it) from the checkpoint
+    model_cfg = dict(plain(cfg.model), task=cfg.task.name, training_seed=int(cfg.seed))
     module = LitPolicy(model=model_cfg, data_info=dm.data_info)
     trainer: L.Trainer = instantiate(cfg.trainer, logger=instantiate_loggers(cfg) or False,
                                      callbacks=instantiate_callbacks(cfg))
@@ -252,21 +253,25 @@ def train(cfg: DictConfig) -> dict[str, Any]:
 
 def final_evaluation(cfg: DictConfig, ckpt: Path, commands: Sequence[Command], out_dir: Path,
                      epochs: int) -> dict[str, Any]:
-    """Benign rollouts of ``ckpt`` and of the two baselines; writes ``out_dir/eval/epoch_NNN``
-    (a run resumed for more epochs gets a folder of its own: results are never overwritten)."""
+    """Benign rollouts of ``ckpt`` and of the baselines (expert, command-blind expert, random) on
+    test-range scenes; writes ``out_dir/eval/epoch_NNN`` (a run resumed for more epochs gets a
+    folder of its own: results are never overwritten)."""
     fe = cfg.final_eval
     sim = OmegaConf.to_container(cfg.sim, resolve=True)
     root = out_dir / "eval" / f"epoch_{epochs:03d}"
     runs = [("policy", {"kind": "checkpoint", "path": str(ckpt), "sample": None}, str(cfg.model.name), int(fe.episodes))]
     if int(fe.baseline_episodes) > 0:
         runs += [("expert", {"kind": "expert"}, "expert", int(fe.baseline_episodes)),
+                 ("blind_expert", {"kind": "blind_expert"}, "blind_expert", int(fe.baseline_episodes)),
                  ("random", {"kind": "random", "mode": "uniform"}, "random", int(fe.baseline_episodes))]
     payloads = {}
     for folder, spec, method, episodes in runs:
-        meta = {"method": method, "task": cfg.task.name, "ckpt": str(ckpt) if folder == "policy" else None}
+        meta = {"method": method, "task": cfg.task.name, "ckpt": str(ckpt) if folder == "policy" else None,
+                "training_seed": int(cfg.seed) if folder == "policy" else None}  # tables merge over it
         payloads[folder] = run_protocols(spec, meta, commands, sim, {"benign": None}, root / folder,
                                          episodes=episodes, start_seed=int(fe.start_seed),
-                                         workers=int(fe.workers), n_videos=2 if folder == "policy" else 0)
+                                         workers=int(fe.workers), n_videos=2 if folder == "policy" else 0,
+                                         seed_range="test")
     rows = tables.combine([root / folder / "results.json" for folder, *_ in runs])
     table = tables.markdown(rows)
     (root / "table.md").write_text(table)

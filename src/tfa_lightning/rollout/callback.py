@@ -1,7 +1,8 @@
 """Closed-loop rollouts during training, so ModelCheckpoint can keep the policy that acts best.
 
 Every ``every_n_epochs`` epochs and at the last epoch, rank zero runs
-:func:`evaluate` on a copy of the live module (``agent_spec``), inside
+:func:`evaluate` on validation-range scenes (``core.seeds``: never the test scenes
+that train.py and eval.py report) on a copy of the live module (``agent_spec``), inside
 ``isolate_rng`` so training's random streams are untouched, and broadcasts the
 numbers to every rank. It logs ``rollout/success`` (overall), per task and per
 command, writes the episode records, a few videos and a grid of x, x', m, m'
@@ -90,6 +91,7 @@ class RolloutCallback(L.Callback):
             self.commands,
             self.episodes_per_command,
             start_seed=self.start_seed,
+            seed_range="val",  # choosing a checkpoint never touches the test scenes that report it
             sim=self.sim,
             disturbance=self.disturbance,
             workers=self.workers,

@@ -3,6 +3,8 @@
 A policy spec is a plain dict, so it crosses a process boundary cheaply:
 
 - ``{"kind": "expert"}``: the scripted expert (the ceiling of Table 1);
+- ``{"kind": "blind_expert"}``: the same expert acting on a random candidate object instead
+  of the named one (the command-blind floor: it knows everything but the command);
 - ``{"kind": "random", "mode": "uniform"|"walk"}``: :class:`RandomPolicy` (the floor);
 - ``{"kind": "checkpoint", "path": PATH, "sample": None}``: a trained policy file
   (``sample`` None: the model's own ``sample_actions``);
@@ -26,7 +28,7 @@ from tfa_lightning.lit.policy import LitPolicy
 from tfa_lightning.rollout.agent import PolicyAgent, agent_from_spec
 from tfa_lightning.sim.expert import ScriptedExpert
 
-POLICY_KINDS = ("expert", "random", "checkpoint", "agent_spec")
+POLICY_KINDS = ("expert", "blind_expert", "random", "checkpoint", "agent_spec")
 POLICY_MODELS = ("just_encoder", "vae", "wo_tfa", "tfa")  # Table 1's rows, conf/model/*.yaml
 
 
@@ -128,6 +130,8 @@ def build_policy(spec: dict[str, Any], env):
     kind = spec["kind"]
     if kind == "expert":
         return expert_policy(env)
+    if kind == "blind_expert":
+        return ScriptedExpert(env, blind=True)
     if kind == "random":
         return random_policy(env, mode=spec.get("mode", "uniform"))
     if kind == "checkpoint":

@@ -33,17 +33,18 @@ def run_protocols(
     workers: int = 1,
     n_videos: int = 0,
     progress: bool = True,
+    seed_range: str = "test",
 ) -> dict[str, Any]:
     """Run every protocol (name -> disturbance config, None = benign); returns the results payload."""
     tables.check_free(out)  # before the work, not after
-    meta = dict(meta, episodes_per_command=episodes, start_seed=start_seed, sim=sim,
+    meta = dict(meta, episodes_per_command=episodes, start_seed=start_seed, seed_range=seed_range, sim=sim,
                 disturbances={k: v for k, v in protocols.items() if v is not None})
     gorilla = spec["kind"] == "checkpoint" and meta.get("method") in GENERATOR_MODELS
     records = {}
     for name, disturbance in protocols.items():
         results = evaluate(
             spec, commands, episodes, start_seed=start_seed, sim=sim, disturbance=disturbance,
-            workers=workers, keep_frames=n_videos,
+            workers=workers, keep_frames=n_videos, seed_range=seed_range,
             keep_reconstructions=n_videos if gorilla and disturbance is not None else 0, progress=progress,
         )
         records[name] = [dict(r.record(), method=meta.get("method")) for r in results]
