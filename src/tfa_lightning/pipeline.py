@@ -108,6 +108,7 @@ def ensure_teacher(cfg: DictConfig, root: Path) -> Path:
         log.info("reusing teacher %s", path)
         return path
     log.info("no teacher given: training one on %s (-> %s)", root, path)
+    L.seed_everything(0, workers=True)  # the shared teacher is the same whichever run (seed=...) trains it
     return fit_teacher(cfg, cfg.teacher, root, path)
 
 
@@ -220,6 +221,8 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         teacher = ensure_teacher(cfg, root)
         mask_dir = build_mask_cache(teacher, root)
         summary.update(teacher_ckpt=str(teacher), mask_dir=str(mask_dir))
+    # The policy starts from the same random state whether this run trained the shared teacher or found it.
+    L.seed_everything(int(cfg.seed), workers=True)
 
     dm = EpisodeDataModule(
         root,
