@@ -11,7 +11,7 @@ on batches from that loader (``self.log`` is a no-op here: no Trainer); "load" i
 the same number of batches from a fresh loader iterator. The mask-cache build
 (``build_mask_cache``: decode PNGs, forward, write .npy) is compared with the teacher's
 bare ``mask`` forward (the same checkpoint, loaded the same way) on the same frames
-(decoded before the clock: the forward's cost depends on the content) in the same
+(decoded before the clock, so the difference is decoding and writing) in the same
 per-episode chunks. Each
 round measures the four sides, the order reversed every other round; the ratios (step /
 load: how many times faster the loader is; build / forward: the cost around the network)
@@ -97,7 +97,7 @@ def main() -> None:
         ckpt = Path(tmp) / "teacher.ckpt"
         split = read_manifest(root)["split"]
         episodes = [read_episode(root / name) for name in split["train"] + split["val"]]
-        # the build's inputs, decoded before the clock: real frames (the forward's cost depends on content)
+        # the build's own inputs (frames and command tokens per episode), decoded before the clock
         inputs = [(uint8_to_unit(torch.from_numpy(e.frames)), torch.from_numpy(e.command.tokens()))
                   for e in episodes]
         lengths = [e.length for e in episodes]
