@@ -39,7 +39,7 @@ def test_wilson_known_values_and_bad_input():
         tables.wilson(11, 10)
 
 
-def _rec(sentence, episode, success, failure=None, fired=False, lenient=None, seed_range="test"):
+def _rec(sentence, episode, success, failure=None, fired=False, lenient=None, seed_range="test", going_well=True):
     """A record on the scene of ``episode`` of ``sentence`` in ``seed_range`` (as evaluate makes them)."""
     index = next(i for i, c in enumerate(COMMANDS) if c.sentence == sentence)
     return {
@@ -49,7 +49,7 @@ def _rec(sentence, episode, success, failure=None, fired=False, lenient=None, se
         "lenient_success": success if lenient is None else lenient,
         "steps": 10,
         "failure": None if success else (failure or "never_reached"),
-        "disturbances": [{"kind": "hands", "step": 5}] if fired else [],
+        "disturbances": [{"kind": "hands", "step": 5, "going_well": going_well}] if fired else [],
     }
 
 
@@ -73,21 +73,29 @@ def test_benign_aggregate_per_command_task_and_overall():
     assert (even["overall"]["low"], even["overall"]["high"]) == pytest.approx(_wilson_by_hand(4, 6))
 
 
-def test_disturbed_counts_only_episodes_where_it_fired():
+def test_disturbed_counts_every_episode_and_the_paper_rate_those_going_well():
     push = commands_for_task("push")[1].sentence
     recs = [
         _rec(push, 1, True, fired=True),
         _rec(push, 2, False, "not_done", fired=True),
-        _rec(push, 3, False, "never_reached"),  # failed before the disturbance could fire
-        _rec(push, 4, True),  # succeeded before it fired
+        _rec(push, 3, False, "never_reached", fired=True, going_well=False),  # struck an episode already failing
+        _rec(push, 4, False, "never_reached"),  # failed before the disturbance could strike
+        _rec(push, 5, True),  # succeeded before it struck
     ]
     agg = tables.aggregate(recs, disturbed=True)
-    assert (agg["episodes"], agg["counted"]) == (4, 2)
-    assert agg["overall"]["k"] == 1 and agg["overall"]["n"] == 2
-    assert agg["failures"]["not_done"] == 1 and agg["failures"]["never_reached"] == 0
+    assert (agg["episodes"], agg["counted"]) == (5, 5)  # unconditional: comparable with the benign rate
+    assert agg["overall"]["k"] == 2 and agg["overall"]["n"] == 5
+    assert agg["failures"]["not_done"] == 1 and agg["failures"]["never_reached"] == 2
+    assert agg["going_well"]["episodes"] == 2 and agg["going_well"]["overall"]["k"] == 1  # the paper's rate
     assert agg["not_fired"]["episodes"] == 2 and agg["not_fired"]["overall"]["k"] == 1
-    assert agg["not_fired"]["failures"]["never_reached"] == 1
-    assert agg["disturbance_kinds"] == {"hands": 2}
+    assert agg["not_fired"]["failures"]["never_reached"] == 1 and agg["not_going_well"] == 1
+    assert agg["disturbance_kinds"] == {"hands": 3}
+    payload = tables.results_payload({"benign": recs, "visual": recs, "light": recs},
+                                     {"method": "tfa", "disturbances": {"visual": {"kinds": ["hands"]}}})
+    rows = {r["condition"]: r for r in tables.table_rows(payload)}
+    assert list(rows) == ["benign", "visual", "light", "visual, going well"]  # light: a scene factor, not disturbed
+    assert rows["visual"]["not_fired"] == 2 and rows["light"]["not_fired"] == 0
+    assert (rows["visual, going well"]["cells"]["mean"]["k"], rows["visual, going well"]["cells"]["mean"]["n"]) == (1, 2)
 
 
 def test_unknown_failure_phase_is_an_error():
@@ -110,14 +118,15 @@ def test_files_refuse_overwrite_and_combine_two_runs(tmp_path, capsys):
         tables.write_results(tmp_path / "a", b)
     saved = json.loads((tmp_path / "a" / "results.json").read_text())
     assert len(saved["protocols"]["benign"]["episodes"]) == 8 and saved["seed_range"] == "test"
-    assert saved["protocols"]["visual"]["aggregate"]["counted"] == 1
+    assert saved["protocols"]["visual"]["aggregate"]["counted"] == 2
     with open(tmp_path / "a" / "results.csv") as f:
         mean = [r for r in csv.DictReader(f) if r["condition"] == "benign" and r["column"] == "mean"]
     assert [(r["measure"], r["k"], r["n"]) for r in mean] == [("strict", "4", "8"), ("lenient", "4", "8")]
     assert "Success is strict" in (tmp_path / "a" / "results.md").read_text()
 
     rows = tables.combine([tmp_path / "a", tmp_path / "sweep"])
-    assert [(r["method"], r["condition"]) for r in rows] == [("tfa", "benign"), ("random", "benign"), ("tfa", "visual")]
+    assert [(r["method"], r["condition"]) for r in rows] == [("tfa", "benign"), ("random", "benign"), ("tfa", "visual"),
+                                                            ("tfa", "visual, going well")]
     tables.main([str(tmp_path)])
     out = capsys.readouterr().out
     random_row = next(line for line in out.splitlines() if line.startswith("| benign | random | 0.0"))

@@ -11,9 +11,10 @@ strict: the named object's task done, the arm home and no other object moved
 more than ``WRONG_MOVE``; ``lenient_success`` lets other objects move (the
 paper's rule); tables show strict success in every cell and the lenient mean
 as a last column. Task and overall means are command-weighted (the mean of the
-per-command rates). For a disturbance protocol only episodes in which a
-disturbance fired count (the paper's rule: disturbances are applied to tries
-that were going well); the others are reported separately.
+per-command rates). A disturbance protocol runs on the benign scenes and
+counts every episode (the unconditional rate); its row ``<name>, going well``
+is the paper's rate, over the episodes that were going well when the first
+disturbance struck (:func:`aggregate`).
 
 Every results file says which seed range its scenes came from (``seed_range``,
 read from the seeds themselves: ``core.seeds``); a table is made of one range
@@ -137,19 +138,31 @@ def _summary(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
+def struck_going_well(record: dict[str, Any]) -> bool:
+    """The first disturbance struck while the episode was going well (``going_well``: sim/disturbances.py)."""
+    fired = record.get("disturbances") or []
+    return bool(fired) and bool(fired[0].get("going_well"))
+
+
 def aggregate(records: Sequence[dict[str, Any]], disturbed: bool = False) -> dict[str, Any]:
     """Table 1's numbers for one protocol.
 
-    With ``disturbed``, only episodes in which a disturbance fired are counted;
-    the rest are summarised under ``not_fired`` (they say how often the policy
-    never got far enough for the disturbance to trigger).
+    Every episode counts, disturbed or not: a disturbance protocol runs on the benign
+    protocol's scenes, so its rate is the unconditional one and compares with the benign
+    rate scene by scene. With ``disturbed`` also: ``going_well``, the paper's rate (only
+    the episodes that were going well when the first disturbance struck), ``not_fired``
+    (the episodes no disturbance struck: they ended first, or the state trigger never found
+    them going well), ``not_going_well`` (struck while not going well, left out of the
+    paper's rate) and the kinds that struck.
     """
-    counted = [r for r in records if disturbance_fired(r)] if disturbed else list(records)
-    out = {"disturbed": disturbed, "episodes": len(records), "counted": len(counted), **_summary(counted)}
+    out = {"disturbed": disturbed, "episodes": len(records), "counted": len(records), **_summary(records)}
     if disturbed:
+        well = [r for r in records if struck_going_well(r)]
         rest = [r for r in records if not disturbance_fired(r)]
+        out["going_well"] = {"episodes": len(well), **_summary(well)}
         out["not_fired"] = {"episodes": len(rest), **_summary(rest)}
-        kinds = Counter(d["kind"] for r in counted for d in r["disturbances"])
+        out["not_going_well"] = len(records) - len(well) - len(rest)
+        kinds = Counter(d["kind"] for r in records for d in r.get("disturbances") or [])
         out["disturbance_kinds"] = dict(sorted(kinds.items()))
     return out
 
@@ -178,7 +191,18 @@ def table_rows(results: dict[str, Any], source: str | None = None) -> list[dict[
                      "failures": agg["failures"], "not_fired": not_fired, "disturbed": agg["disturbed"],
                      "seed_range": results.get("seed_range"), "training_seed": meta.get("training_seed"),
                      "ckpt": meta.get("ckpt"), "records": block["episodes"], "source": source, "seeds": 1})
-    return rows
+    return rows + going_well_rows(results, source)
+
+
+def going_well_rows(results: dict[str, Any], source: str | None = None) -> list[dict[str, Any]]:
+    """The paper's rate of each disturbed protocol as a row of its own, condition ``<name>, going well``:
+    its episodes that were going well when the first disturbance struck."""
+    protocols = {}
+    for name, block in results["protocols"].items():
+        if block["aggregate"]["disturbed"]:
+            well = [r for r in block["episodes"] if struck_going_well(r)]
+            protocols[f"{name}, going well"] = {"episodes": well, "aggregate": aggregate(well)}
+    return table_rows(dict(results, protocols=protocols), source) if protocols else []
 
 
 def _columns(rows: Iterable[dict[str, Any]]) -> list[str]:
@@ -211,7 +235,7 @@ def markdown(rows: Sequence[dict[str, Any]]) -> str:
             + " | ".join(_fmt(row["cells"].get(c)) for c in cols)
             + f" | {_fmt(mean['lenient'] if mean else None)} |"
         )
-    # Failure phases of the counted episodes; "not fired": disturbed episodes left out (the paper's rule).
+    # Failure phases of the counted episodes; "not fired": episodes of a disturbance protocol none struck.
     heads = [*FAILURE_PHASES, "not fired"]
     lines += ["", "| condition | method | " + " | ".join(heads) + " |", "|---|---|" + "---|" * len(heads)]
     for row in rows:
@@ -240,13 +264,18 @@ def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
 # ---------------------------------------------------------------- files
 
 def results_payload(protocols: dict[str, list[dict[str, Any]]], meta: dict[str, Any]) -> dict[str, Any]:
-    """results.json content: the seed range, per protocol its episode records and their aggregate."""
+    """results.json content: the seed range, per protocol its episode records and their aggregate.
+
+    The disturbed protocols are those ``meta["disturbances"]`` configures (a scene-factor protocol is
+    not one); without that key, every protocol but ``benign``.
+    """
+    disturbed = set(meta["disturbances"]) if "disturbances" in meta else set(protocols) - {"benign"}
     return {
         "format_version": FORMAT_VERSION,
         "seed_range": records_range((r for records in protocols.values() for r in records), "the protocols' episodes"),
         "meta": meta,
         "protocols": {
-            name: {"episodes": list(records), "aggregate": aggregate(records, disturbed=name != "benign")}
+            name: {"episodes": list(records), "aggregate": aggregate(records, disturbed=name in disturbed)}
             for name, records in protocols.items()
         },
     }
@@ -368,7 +397,7 @@ def _replicates(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         payload = {"meta": {"method": first["method"]}, "seed_range": first["seed_range"],
                    "protocols": {first["condition"]: {"aggregate": aggregate(records, disturbed=first["disturbed"]),
                                                       "episodes": records}}}
-        (row,) = table_rows(payload, source=", ".join(str(r["source"]) for r in pooled))
+        row = table_rows(payload, source=", ".join(str(r["source"]) for r in pooled))[0]  # [1]: its going-well row
         replicates.append(row)
     return replicates
 

@@ -51,7 +51,8 @@ class EpisodeResult:
             "lenient_success": self.lenient_success,
             "steps": self.steps,
             "failure": self.failure,
-            "disturbances": self.disturbances,
+            "disturbances": self.disturbances,  # every strike: kind, step, going_well (sim/disturbances.py)
+            "disturbed": bool(self.disturbances),
         }
 
 

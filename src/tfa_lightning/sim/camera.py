@@ -25,9 +25,10 @@ UP = (0.0, 0.0, 1.0)
 FOV = 45.0  # degrees; frames the table's work area and the arm at home
 RENDERERS = ("tiny", "egl")
 LIGHT = (0.4, 0.2, 1.0)  # mostly ambient light: white objects stay white from this viewpoint
-# The nominal light: getCameraImage keywords (no lightColor: the renderer's white).
-NOMINAL_LIGHT = {"lightDirection": LIGHT, "lightAmbientCoeff": 0.8, "lightDiffuseCoeff": 0.3,
-                 "lightSpecularCoeff": 0.05}
+# The nominal light: getCameraImage keywords. The renderer keeps a light colour it was once given,
+# so white is always passed (it renders exactly as passing none did).
+NOMINAL_LIGHT = {"lightDirection": LIGHT, "lightColor": (1.0, 1.0, 1.0), "lightAmbientCoeff": 0.8,
+                 "lightDiffuseCoeff": 0.3, "lightSpecularCoeff": 0.05}
 
 
 def _rotate(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
