@@ -1,6 +1,7 @@
-"""python collect.py task=push|pick|all episodes_per_command=N seed=S workers=W out=DIR
+"""python collect.py task=push|pick|all episodes_per_command=N seed=S workers=W out=DIR [verify=full]
 
-Collects scripted-expert demonstrations into episode folders (see conf/collect.yaml).
+Collects scripted-expert demonstrations into episode folders (see conf/collect.yaml); rerun on
+an existing dataset, it completes it and re-collects damaged episodes.
 """
 
 import hydra
@@ -13,7 +14,7 @@ def main(cfg: DictConfig) -> dict:
 
     return collect_dataset(out=cfg.out, task=cfg.task.name, episodes_per_command=cfg.episodes_per_command, seed=cfg.seed,
                            workers=cfg.workers, sim=OmegaConf.to_container(cfg.sim, resolve=True),
-                           progress=cfg.progress, overwrite=cfg.overwrite)
+                           progress=cfg.progress, overwrite=cfg.overwrite, verify=cfg.verify)
 
 
 if __name__ == "__main__":

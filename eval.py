@@ -1,8 +1,12 @@
 """Evaluate a policy in closed loop: ``python eval.py ckpt=PATH [disturbance=visual] [episodes=N]``.
 
 Runs the benign protocol and, when ``disturbance`` is not ``none``, the same
-scenes with the disturbance (only episodes in which it fired count), and
-writes results.json / results.md / results.csv into the run folder.
+scenes with the disturbance (every episode counts; the table's ``<name>, going
+well`` row is the paper's rate), one benign protocol per held-out scene factor
+in ``factors`` (``factors=[light,table,camera,distractors]`` or ``all``), and
+writes results.json / results.md / results.csv into the run folder. Each
+protocol is saved as it finishes: the same command with the same ``out=``
+after a kill runs only the protocols still missing.
 ``policy=expert|blind_expert|random`` gives Table 1's ceiling and floors through the same
 runner (blind_expert: the expert acting on a random candidate object, knowing all but the command).
 Scenes come from the test seed range (``seed_range=val`` for tuning: ``core.seeds``).
@@ -18,7 +22,7 @@ from omegaconf import DictConfig, OmegaConf
 
 def policy_under_test(cfg: DictConfig) -> tuple[dict, dict]:
     """(policy spec, results meta) from ``ckpt`` or ``policy``; checkpoint errors come here, before any work."""
-    from tfa_lightning.rollout.policies import read_policy_checkpoint
+    from tfa_lightning.rollout.policies import read_policy_checkpoint  # core.checkpoints: clear errors
 
     if (cfg.ckpt is None) == (cfg.policy is None):
         raise ValueError("give exactly one of ckpt=PATH (a trained policy) or policy=expert|blind_expert|random")
@@ -28,15 +32,32 @@ def policy_under_test(cfg: DictConfig) -> tuple[dict, dict]:
         spec = {"kind": cfg.policy, "mode": cfg.random_mode}
         return spec, {"method": cfg.policy, "task": "push"}
     path = Path(hydra.utils.to_absolute_path(cfg.ckpt))
-    hp = read_policy_checkpoint(path)["hyper_parameters"]
+    hp = read_policy_checkpoint(path, flag="ckpt")["hyper_parameters"]
     spec = {"kind": "checkpoint", "path": str(path), "sample": cfg.sample}
     task = hp["model"].get("task") or hp["data_info"].get("task")
     return spec, {"method": hp["model"]["name"], "ckpt": str(path), "task": task,
                   "image_size": hp["data_info"].get("image_size"), "training_seed": hp["model"].get("training_seed")}
 
 
+def held_out_factors(factors) -> list[str]:
+    """``factors=light`` / ``[light,camera]`` / ``all``: the scene-factor protocols, one per factor."""
+    from tfa_lightning.sim.factors import FACTORS, check_factors
+
+    if factors is None:
+        return []
+    names = [factors] if isinstance(factors, str) else list(factors)
+    return list(FACTORS) if names == ["all"] else list(check_factors(names, key="factors"))
+
+
 @hydra.main(version_base="1.3", config_path="conf", config_name="eval")
 def main(cfg: DictConfig) -> float:
+    from tfa_lightning.pipeline import run_folder_guard
+
+    with run_folder_guard():  # an evaluation that fails before writing anything leaves no run folder
+        return evaluate_policy(cfg)
+
+
+def evaluate_policy(cfg: DictConfig) -> float:
     from hydra.core.hydra_config import HydraConfig
 
     from tfa_lightning.report import tables
@@ -56,10 +77,17 @@ def main(cfg: DictConfig) -> float:
     choice = HydraConfig.get().runtime.choices.get("disturbance", "none")
     if choice != "none":
         protocols[choice] = OmegaConf.to_container(cfg.disturbance, resolve=True)
+    factors = held_out_factors(cfg.factors)
+    protocols.update({name: None for name in factors})  # benign, on scenes changed by one factor
     meta.update(task=task)
+    complete = (out / "results.json").exists()
+    if not complete:
+        print(f"evaluating into {out}; if this is interrupted, the same command with out={out} finishes it")
     payload = run_protocols(spec, meta, commands, sim, protocols, out, episodes=cfg.episodes,
-                            start_seed=cfg.start_seed, workers=cfg.workers, n_videos=cfg.n_videos,
-                            seed_range=cfg.seed_range)
+                            start_seed=cfg.start_seed, workers=cfg.workers, n_videos=cfg.n_videos, out_flag="out",
+                            seed_range=cfg.seed_range, factors={name: [name] for name in factors})
+    if complete:
+        print(f"nothing to run: {out} already holds these results, with these settings")
     print(tables.markdown(tables.table_rows(payload)), end="")
     print(f"results: {out / 'results.json'}")
     return overall_rate(payload)

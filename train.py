@@ -9,10 +9,11 @@ from omegaconf import DictConfig
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="train")
 def main(cfg: DictConfig) -> float | None:
-    from tfa_lightning.pipeline import train
+    from tfa_lightning.pipeline import run_folder_guard, train
 
     try:
-        summary = train(cfg)
+        with run_folder_guard():  # a run that fails before writing anything leaves no outputs/<name>/
+            summary = train(cfg)
     finally:
         # One failed or finished multirun job must not leave wandb open for the next.
         import wandb

@@ -1,7 +1,7 @@
 # python collect.py task=push|pick|all episodes_per_command=N seed=S workers=W out=DIR
 # Expert demonstrations into episode folders (docs/ARCHITECTURE.md, "Episode folders").
-# Rerunning the same command resumes a killed collection; other settings on an existing
-# dataset are refused unless overwrite=true.
+# Rerunning the same command resumes a killed collection and re-collects damaged episodes (from
+# their own seeds); other settings on an existing dataset are refused unless overwrite=true.
 defaults:
   - scale: cpu       # sets the image size (sim.image_size: ${scale.image_size})
   - task: push       # push | pick | all (conf/task/, as in train.yaml)
@@ -16,6 +16,7 @@ workers: 2                   # worker processes, one env each
 data_root: ${oc.env:TFA_DATA_ROOT,${hydra:runtime.cwd}/data}
 out: ${data_root}/${task.name}_${scale.name}   # where train.py looks (conf/data/default.yaml)
 overwrite: false             # replace an existing dataset made with other settings
+verify: quick                # existing episodes: quick (files, PNG headers and ends, array shapes) | full (decode every frame)
 progress: true
 
 hydra:

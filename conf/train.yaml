@@ -23,6 +23,8 @@ name: ${task.name}-${model.name}-${scale.name}-seed${seed}
 ckpt_path: null
 # Where generated episode folders live; one dataset per task and scale, shared by all runs.
 data_root: ${oc.env:TFA_DATA_ROOT,${hydra:runtime.cwd}/data}
+# true: replace the dataset at data.root when it was collected with other settings (collect.py's overwrite=true)
+data_overwrite: false
 # Closed-loop evaluation of the best checkpoint after training (the same runner as eval.py),
 # with the scripted expert (ceiling) and a random policy (floor) in the same table.
 final_eval:

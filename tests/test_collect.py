@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
@@ -15,8 +16,9 @@ import numpy as np
 import pytest
 
 from tfa_lightning.core.commands import COMMANDS, commands_for_task
+from tfa_lightning.core.files import TMP_PREFIX
 from tfa_lightning.core.seeds import train_seed
-from tfa_lightning.data.episode import TMP_PREFIX, read_episode, validate_episode
+from tfa_lightning.data.episode import read_episode, validate_episode
 from tfa_lightning.data.manifest import MANIFEST, ManifestError, read_manifest
 from tfa_lightning.rollout.collect import collect_dataset
 
@@ -146,3 +148,36 @@ def test_overwrite_replaces_the_dataset(reference, sim, tmp_path):
     for name in _episodes(out):
         e = read_episode(out / name, images=False)
         assert e.meta["seed"] == train_seed(3, *divmod(e.index, 10_000))
+
+
+def _hashes(root: Path) -> dict[str, str]:
+    """sha1 of every file of every episode folder, by path: the dataset's content."""
+    return {str(p.relative_to(root)): hashlib.sha1(p.read_bytes()).hexdigest()
+            for p in sorted(root.glob("episode_*/**/*")) if p.is_file()}
+
+
+@pytest.mark.slow
+def test_damaged_episodes_are_recollected_from_their_seeds(reference, sim, tmp_path):
+    ref, _ = reference
+    out = tmp_path / "push"
+    shutil.copytree(ref, out)
+    a, b, c, d = _episodes(out)[:4]
+    cut = out / a / "frames" / "000003.png"
+    cut.write_bytes(cut.read_bytes()[:50])  # a truncated frame
+    (out / b / "seg" / "000001.png").unlink()  # a deleted one
+    (out / c / "states.npy").write_bytes(np.random.default_rng(0).bytes(200))  # overwritten with junk
+
+    summary = collect_dataset(out, "push", N, 0, 1, sim, progress=False)
+    assert sorted(summary["damaged"]) == [a, b, c] and summary["attempted"] == 3
+    assert "truncated PNG" in summary["damaged"][a] and "not a .npy array file" in summary["damaged"][c]
+    assert _hashes(out) == _hashes(ref)  # the same dataset as the undamaged collection
+    assert read_manifest(out) == read_manifest(ref)
+
+    inside = out / d / "frames" / "000002.png"  # damage inside a frame: header and end intact
+    data = bytearray(inside.read_bytes())
+    data[40:-20] = bytes(len(data) - 60)
+    inside.write_bytes(bytes(data))
+    assert collect_dataset(out, "push", N, 0, 1, sim, progress=False)["damaged"] == {}  # the quick check
+    full = collect_dataset(out, "push", N, 0, 1, sim, progress=False, verify="full")
+    assert list(full["damaged"]) == [d] and "unreadable PNG" in full["damaged"][d]
+    assert _hashes(out) == _hashes(ref)

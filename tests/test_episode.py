@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tfa_lightning.core.files import TMP_PREFIX
 from tfa_lightning.data.episode import (
     FORMAT_VERSION,
-    TMP_PREFIX,
     EpisodeError,
     read_episode,
     validate_episode,
@@ -93,11 +93,29 @@ def _damage(path: Path, how: str) -> Path:
     elif how == "seg_as_rgb":
         f = path / "seg" / "000001.png"
         f.write_bytes((path / "frames" / "000001.png").read_bytes())
+    elif how == "random_states":  # e.g. a file overwritten by another program
+        f = path / "states.npy"
+        f.write_bytes(np.random.default_rng(0).bytes(300))
+    elif how == "object_actions":  # a valid .npy of pickled objects: numpy would say "load it unsafely"
+        f = path / "actions.npy"
+        np.save(f, np.array([{"a": 1}] * 5, dtype=object), allow_pickle=True)
+    elif how == "empty_frame":
+        f = path / "frames" / "000000.png"
+        f.write_bytes(b"")
+    elif how == "corrupt_inside":  # header and end intact, pixels damaged: only decoding sees it
+        f = path / "frames" / "000003.png"
+        data = bytearray(f.read_bytes())
+        data[40:-20] = bytes(len(data) - 60)
+        f.write_bytes(bytes(data))
     return f
 
 
 @pytest.mark.parametrize("how, message", [
-    ("truncated_png", "unreadable PNG"),
+    ("truncated_png", "truncated PNG"),
+    ("empty_frame", "not a PNG file"),
+    ("random_states", r"not a .npy array file \(damaged or replaced\): rerun the collect.py"),
+    ("object_actions", r"wrong shape/dtype: expected float32 \(5, 8\), got object"),
+    ("corrupt_inside", "unreadable PNG"),
     ("missing_actions", "missing file actions.npy"),
     ("wrong_shape", r"wrong shape/dtype: expected float32 \(5, 8\)"),
     ("missing_frame", r"length mismatch: meta says 5 steps; missing \['000004.png'\]"),
@@ -109,13 +127,19 @@ def test_damaged_episode_names_path_and_problem(episode, how, message):
     with pytest.raises(EpisodeError, match=message) as e:
         validate_episode(episode, decode=True)
     assert e.value.path == bad and str(bad) in str(e.value)
+    assert "unsafe" not in str(e.value) and "pickle" not in str(e.value)
 
 
-def test_shallow_validation_skips_pixels_but_reading_catches_them(episode):
-    _damage(episode, "truncated_png")
-    validate_episode(episode)  # structure is fine
-    with pytest.raises(EpisodeError, match="unreadable PNG"):
-        read_episode(episode)
+def test_quick_validation_sees_cut_files_and_decoding_sees_damage_inside(episode):
+    truncated = _damage(episode, "truncated_png")
+    with pytest.raises(EpisodeError, match="truncated PNG") as e:
+        validate_episode(episode)  # the quick check (collect's default): headers and end chunks
+    assert e.value.path == truncated
+    truncated.write_bytes((episode / "frames" / "000001.png").read_bytes())  # a whole PNG again
+    _damage(episode, "corrupt_inside")
+    validate_episode(episode)  # header and end intact: the quick check passes
+    with pytest.raises(EpisodeError, match="unreadable PNG.*verify=full"):
+        validate_episode(episode, decode=True)
 
 
 @pytest.mark.slow

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import json
+import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import lightning.pytorch as pl
@@ -65,11 +68,13 @@ def policy_ckpt(tmp_path_factory) -> Path:
     return path
 
 
+def _eval_cmd(tmp: Path, *overrides: str) -> list[str]:
+    return [sys.executable, str(REPO / "eval.py"), "scale=tiny", "task=push", f"task.commands=[{ONE}]", "episodes=2",
+            "sim.max_steps=12", f"hydra.run.dir={tmp / 'hydra'}", *overrides]
+
+
 def _eval(tmp: Path, *overrides: str) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, str(REPO / "eval.py"), "scale=tiny", "task=push", f"task.commands=[{ONE}]", "episodes=2",
-           "sim.max_steps=12",
-           f"hydra.run.dir={tmp / 'hydra'}", *overrides]
-    return subprocess.run(cmd, cwd=tmp, capture_output=True, text=True, timeout=240)
+    return subprocess.run(_eval_cmd(tmp, *overrides), cwd=tmp, capture_output=True, text=True, timeout=240)
 
 
 @pytest.mark.slow
@@ -109,11 +114,13 @@ def test_teacher_checkpoint_and_missing_file_are_clear_errors(tmp_path):
     proc = _eval(tmp_path, f"ckpt={path}", f"out={tmp_path / 'out'}")
     assert proc.returncode != 0 and "not a policy checkpoint" in proc.stderr
     assert not (tmp_path / "out").exists()  # the error came before any work
+    assert not (tmp_path / "hydra").exists()  # and left no stub run folder
     with pytest.raises(FileNotFoundError, match="does not exist"):
         read_policy_checkpoint(tmp_path / "missing.ckpt")
     path.write_bytes(b"not a checkpoint")
-    with pytest.raises(ValueError, match="cannot load checkpoint"):
+    with pytest.raises(ValueError, match="is not a policy checkpoint: it is a text file") as e:
         read_policy_checkpoint(path)
+    assert "weights_only" not in str(e.value)
 
 
 @pytest.mark.slow
@@ -125,3 +132,32 @@ def test_expert_and_random_floor_through_eval(tmp_path):
     assert agg["overall"]["k"] == 0 and agg["overall"]["n"] == 2 and sum(agg["failures"].values()) == 2
     with pytest.raises(ValueError, match="policy='oracle'"):
         policy_under_test(OmegaConf.create({"ckpt": None, "policy": "oracle", "random_mode": "uniform"}))
+
+
+@pytest.mark.slow
+def test_killed_evaluation_runs_only_the_missing_protocols(tmp_path):
+    out = tmp_path / "out"
+    args = ["policy=random", "disturbance=visual", "n_videos=0", "workers=2", f"out={out}"]
+    proc = subprocess.Popen(_eval_cmd(tmp_path, *args), cwd=tmp_path, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
+    deadline = time.time() + 240
+    while not (out / "protocols" / "benign.json").exists():
+        assert proc.poll() is None, f"eval.py ended before it was killed: {proc.stderr.read().decode()[-3000:]}"
+        assert time.time() < deadline, "the benign protocol did not finish within 240 s"
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGKILL)  # during the visual protocol (its two workers are starting)
+    proc.wait()
+    assert not (out / "results.json").exists()
+    benign = out / "protocols" / "benign.json"
+    stamp, saved = benign.stat().st_mtime_ns, json.loads(benign.read_text())
+
+    other = _eval(tmp_path, *args[:-1], "start_seed=1", f"out={out}")  # other settings: refused, nothing touched
+    assert other.returncode != 0 and "start_seed: 0 (in the folder) vs 1 (asked)" in other.stderr
+    again = _eval(tmp_path, *args)  # the same command: only the visual protocol runs
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert benign.stat().st_mtime_ns == stamp
+    res = json.loads((out / "results.json").read_text())
+    assert list(res["protocols"]) == ["benign", "visual"] and res["protocols"]["benign"]["episodes"] == saved["episodes"]
+    assert len(res["protocols"]["visual"]["episodes"]) == 2
+    done = _eval(tmp_path, *args)
+    assert done.returncode == 0 and "nothing to run" in done.stdout

@@ -95,6 +95,11 @@ def test_bad_input_fails_before_any_work(data_root, tmp_path):
                         data_root, check=False)
     assert missing.returncode != 0 and "/no/such/teacher.ckpt" in missing.stderr
     assert not (tmp_path / "nodata").exists()  # nothing was collected for a run that could not start
+    # A sim setting only the world checks: refused before a manifest (or the data folder) exists.
+    bad_size = run_train(["sim.image_size=0", *TINY], tmp_path, tmp_path / "nodata", check=False)
+    assert bad_size.returncode != 0 and "sim.image_size=0: use an int >= 8" in bad_size.stderr
+    assert not (tmp_path / "nodata").exists()
+    assert not list((tmp_path / "outputs").glob("*"))  # and no stub outputs/<name>/ of the runs that failed
 
 
 @pytest.mark.slow

@@ -1,5 +1,5 @@
 csv:
-  _target_: lightning.pytorch.loggers.CSVLogger
+  _target_: tfa_lightning.lit.loggers.ContinuingCSVLogger   # CSVLogger that ckpt_path=last continues
   save_dir: ${hydra:runtime.output_dir}
   name: csv
   version: ""

@@ -7,23 +7,28 @@ a fresh machine and a sweep (``-m model=vae,tfa``) trains one teacher, not two.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
-import os
-from collections.abc import Sequence
+import shutil
+import uuid
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import lightning.pytorch as L
 import torch
 from hydra.core.hydra_config import HydraConfig
-from hydra.utils import instantiate
+from hydra.utils import get_class, instantiate
+from lightning.pytorch.loggers import WandbLogger
 from omegaconf import DictConfig, OmegaConf
 
+from tfa_lightning.core.checkpoints import read_checkpoint
 from tfa_lightning.core.commands import Command, commands_for_task, parse_command
-from tfa_lightning.data.manifest import write_json_atomic
+from tfa_lightning.core.files import atomic_path, digest, json_bytes, write_json_atomic, write_text_atomic
 from tfa_lightning.lit.datamodule import EpisodeDataModule
+from tfa_lightning.lit.loggers import ContinuingCSVLogger
 from tfa_lightning.lit.mask_cache import build_mask_cache
 from tfa_lightning.lit.policy import LitPolicy
 from tfa_lightning.lit.teacher import LitTeacher
@@ -40,8 +45,7 @@ def plain(cfg: Any) -> Any:
 
 
 def config_hash(*parts: Any) -> str:
-    blob = json.dumps([plain(p) for p in parts], sort_keys=True, default=str).encode()
-    return hashlib.sha1(blob).hexdigest()[:10]
+    return digest(json_bytes([plain(p) for p in parts]), algo="sha1", length=10)
 
 
 def task_commands(cfg: DictConfig):
@@ -62,17 +66,20 @@ def task_commands(cfg: DictConfig):
 def ensure_dataset(cfg: DictConfig) -> Path:
     """The run's episode folders, collected with the scripted expert when missing or incomplete.
 
-    ``collect_dataset`` is idempotent (a complete dataset costs a check per episode) and is what
-    refuses a dataset made with other settings, so it is called every time.
+    ``collect_dataset`` is idempotent (a complete dataset costs a check per episode), re-collects
+    damaged episodes, and is what refuses a dataset made with other settings, so it is called every
+    time; its messages name train.py's options (``data_root=``, ``data_overwrite=true``).
     """
     root = Path(cfg.data.root)
     collect_dataset(
         out=root,
         task=cfg.task.name,
         episodes_per_command=int(cfg.data.episodes_per_command),
-        seed=int(cfg.data.collect_seed),
+        seed=cfg.data.collect_seed,
         workers=int(cfg.data.collect_workers),
         sim=plain(cfg.sim),
+        overwrite=bool(cfg.data_overwrite),
+        spelling={"out": "data_root", "overwrite": "data_overwrite"},
     )
     return root
 
@@ -86,13 +93,13 @@ def given_teacher(cfg: DictConfig) -> Path | None:
     if not given:
         return None
     path = Path(str(given)).expanduser()
-    if not path.is_file():
+    if not path.exists():
         raise FileNotFoundError(
             f"model.teacher.ckpt={given}: no such file. Give the path of a teacher checkpoint "
             f"(python train.py model=teacher task={cfg.task.name} makes one), or leave it null "
             "to let train.py train one on this dataset."
         )
-    check_checkpoint_kind(path, "teacher")
+    read_checkpoint(path, "teacher", flag="model.teacher.ckpt")
     return path
 
 
@@ -101,7 +108,7 @@ def ensure_teacher(cfg: DictConfig, root: Path) -> Path:
     given = given_teacher(cfg)
     if given is not None:
         return given
-    manifest_hash = hashlib.sha1((root / "manifest.json").read_bytes()).hexdigest()[:10]
+    manifest_hash = digest(root / "manifest.json", algo="sha1", length=10)
     key = config_hash(cfg.teacher, manifest_hash)
     path = Path(cfg.teacher_root) / key / "teacher.ckpt"
     if path.is_file():
@@ -135,61 +142,82 @@ def fit_teacher(cfg: DictConfig, tcfg: DictConfig, root: Path, path: Path, logge
                           enable_checkpointing=False)
     trainer = L.Trainer(**trainer_kwargs)
     trainer.fit(module, datamodule=dm)
-    tmp = path.with_name(path.name + ".tmp")
-    trainer.save_checkpoint(str(tmp))
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        trainer.save_checkpoint(str(tmp))
     return path
 
 
 # ----------------------------------------------------------------------------- checkpoints
 
 
-def checkpoint_hparams(path: Path) -> dict:
-    """The hyper-parameters stored in a checkpoint, loaded safely (weights_only)."""
-    try:
-        ckpt = torch.load(str(path), map_location="cpu", weights_only=True)
-    except FileNotFoundError:
-        raise FileNotFoundError(f"checkpoint {path} does not exist") from None
-    except Exception as exc:  # noqa: BLE001 - any unpickling failure means the same to the user
-        raise ValueError(f"checkpoint {path} cannot be read safely ({exc}); is it a tfa-lightning checkpoint?") from exc
-    hp = ckpt.get("hyper_parameters")
-    if not isinstance(hp, dict) or "model" not in hp:
-        raise ValueError(f"checkpoint {path} holds no tfa-lightning hyper-parameters (hyper_parameters.model is missing)")
-    return hp
+@dataclass(frozen=True)
+class Resume:
+    """The checkpoint a run resumes from (``ckpt_path``), as read from it."""
+
+    path: Path
+    epoch: int  # the last epoch it finished (0-based)
+    step: int  # Lightning's logging step there (batches stepped): where metrics.csv continues
+    finished: bool  # its training already reached trainer.max_epochs
 
 
-def check_checkpoint_kind(path: Path, expected: str | None = None, not_expected: str | None = None) -> str:
-    """The model name inside a checkpoint; a clear error when it is the wrong kind."""
-    name = str(checkpoint_hparams(path)["model"].get("name"))
-    if expected is not None and name != expected:
-        raise ValueError(f"checkpoint {path} is a {name!r} model, but a {expected!r} checkpoint is needed here")
-    if not_expected is not None and name == not_expected:
-        raise ValueError(f"checkpoint {path} is a {name!r} model, which is not allowed here")
-    return name
-
-
-def resolve_resume(cfg: DictConfig, out_dir: Path) -> str | None:
+def resolve_resume(cfg: DictConfig, out_dir: Path) -> Resume | None:
     """``ckpt_path``: None, a path or "last"; refuses to reuse a folder holding another run."""
     ckpt_dir = out_dir / "checkpoints"
+    teacher = cfg.model.name == "teacher"
     if cfg.ckpt_path is None:
         if ckpt_dir.exists() and any(ckpt_dir.iterdir()):
+            resume = "" if teacher else "Resume it with ckpt_path=last, or start"
             raise FileExistsError(
-                f"{out_dir} already holds checkpoints of a run with this name. Resume it with ckpt_path=last, "
-                "or start a new one with another name=... (or seed=...); nothing was overwritten."
+                f"{out_dir} already holds checkpoints of a run with this name. {resume or 'Start'} a new one with "
+                "another name=... (or seed=...); nothing was overwritten."
             )
         return None
-    path = ckpt_dir / "last.ckpt" if str(cfg.ckpt_path) == "last" else Path(str(cfg.ckpt_path))
-    if not path.is_file():
-        raise FileNotFoundError(f"ckpt_path={cfg.ckpt_path}: {path} does not exist; nothing to resume")
-    check_checkpoint_kind(path, expected=str(cfg.model.name))
-    return str(path)
+    if teacher:
+        raise ValueError(f"ckpt_path={cfg.ckpt_path}: model=teacher runs are not resumed (a teacher is trained "
+                         "whole); drop ckpt_path, and give another name=... if the run folder holds a teacher")
+    last = str(cfg.ckpt_path) == "last"
+    path = ckpt_dir / "last.ckpt" if last else Path(str(cfg.ckpt_path))
+    if last and not path.exists():
+        raise FileNotFoundError(f"ckpt_path=last: {path} does not exist; nothing to resume (a run of this name "
+                                "saves it after its first epoch); drop ckpt_path to start the run")
+    ckpt = read_checkpoint(path, "policy", flag="ckpt_path", model=str(cfg.model.name),
+                           image_size=int(cfg.model.image_size))
+    epoch = int(ckpt.get("epoch", 0))
+    loop = ckpt.get("loops", {}).get("fit_loop", {}).get("epoch_loop.state_dict", {})
+    max_epochs = cfg.trainer.get("max_epochs")
+    finished = max_epochs is not None and int(max_epochs) >= 0 and epoch + 1 >= int(max_epochs)
+    return Resume(path, epoch, int(loop.get("_batches_that_stepped", ckpt.get("global_step", 0))), finished)
 
 
 # ----------------------------------------------------------------------------- the main job
 
 
-def instantiate_loggers(cfg: DictConfig) -> list:
-    return [instantiate(v) for v in (cfg.get("logger") or {}).values() if v is not None and "_target_" in v]
+WANDB_ID = "wandb_id.txt"  # in the run folder: a resumed run continues the same wandb run
+
+
+def wandb_id(out_dir: Path, resume: Resume | None) -> str:
+    """The run's wandb id: the one kept in the run folder when resuming, else a new one (kept there)."""
+    path = out_dir / WANDB_ID
+    if resume is not None and path.is_file() and path.read_text().strip():
+        return path.read_text().strip()
+    run_id = uuid.uuid4().hex[:8]
+    write_text_atomic(path, run_id + "\n")
+    return run_id
+
+
+def instantiate_loggers(cfg: DictConfig, out_dir: Path, resume: Resume | None = None) -> list:
+    """The configured loggers, continuing a resumed run's metrics.csv and wandb run."""
+    loggers = []
+    for v in (cfg.get("logger") or {}).values():
+        if v is None or "_target_" not in v:
+            continue
+        cls, extra = get_class(v._target_), {}
+        if issubclass(cls, WandbLogger):
+            extra["id"] = wandb_id(out_dir, resume)
+        if issubclass(cls, ContinuingCSVLogger) and resume is not None:
+            extra["keep"] = (resume.epoch, resume.step)
+        loggers.append(instantiate(v, **extra))
+    return loggers
 
 
 def instantiate_callbacks(cfg: DictConfig) -> list:
@@ -202,6 +230,11 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     out_dir = Path(HydraConfig.get().runtime.output_dir)
     commands = task_commands(cfg)  # bad words in task.commands fail here, before any work
     resume = resolve_resume(cfg, out_dir)
+    if resume is not None and resume.finished and (out_dir / "summary.json").is_file():
+        log.warning("%s holds a finished run (%d of %d epochs; %s): nothing to do, nothing changed. To train it "
+                    "longer, resume with a larger trainer.max_epochs=N; to evaluate it again, python eval.py ckpt=...",
+                    out_dir, resume.epoch + 1, int(cfg.trainer.max_epochs), out_dir / "summary.json")
+        return json.loads((out_dir / "summary.json").read_text())
     if cfg.model.get("needs_teacher"):
         given_teacher(cfg)  # a missing or wrong teacher file fails here, before any work
     L.seed_everything(int(cfg.seed), workers=True)
@@ -211,7 +244,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     if cfg.model.name == "teacher":
         path = out_dir / "checkpoints" / "teacher.ckpt"
         path.parent.mkdir(parents=True, exist_ok=True)
-        fit_teacher(cfg, cfg.model, root, path, loggers=instantiate_loggers(cfg))
+        fit_teacher(cfg, cfg.model, root, path, loggers=instantiate_loggers(cfg, out_dir))
         summary["teacher_ckpt"] = str(path)
         _write_summary(out_dir, summary)
         return summary
@@ -242,9 +275,9 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     # eval.py reads the task and the training seed (tables merge over it) from the checkpoint
     model_cfg = dict(plain(cfg.model), task=cfg.task.name, training_seed=int(cfg.seed))
     module = LitPolicy(model=model_cfg, data_info=dm.data_info)
-    trainer: L.Trainer = instantiate(cfg.trainer, logger=instantiate_loggers(cfg) or False,
+    trainer: L.Trainer = instantiate(cfg.trainer, logger=instantiate_loggers(cfg, out_dir, resume) or False,
                                      callbacks=instantiate_callbacks(cfg))
-    trainer.fit(module, datamodule=dm, ckpt_path=resume)
+    trainer.fit(module, datamodule=dm, ckpt_path=None if resume is None else str(resume.path))
     best = _best_checkpoint(trainer, out_dir)
     summary.update(best_ckpt=str(best) if best else None, epochs=trainer.current_epoch)
 
@@ -274,11 +307,12 @@ def final_evaluation(cfg: DictConfig, ckpt: Path, commands: Sequence[Command], o
         payloads[folder] = run_protocols(spec, meta, commands, sim, {"benign": None}, root / folder,
                                          episodes=episodes, start_seed=int(fe.start_seed),
                                          workers=int(fe.workers), n_videos=2 if folder == "policy" else 0,
-                                         seed_range="test")
+                                         out_flag=None, seed_range="test")
     rows = tables.combine([root / folder / "results.json" for folder, *_ in runs])
     table = tables.markdown(rows)
-    (root / "table.md").write_text(table)
-    tables.write_csv(rows, root / "table.csv")
+    write_text_atomic(root / "table.md", table)
+    with atomic_path(root / "table.csv") as tmp:
+        tables.write_csv(rows, tmp)
     print(table, end="")
     return {
         "success": overall_rate(payloads["policy"]),
@@ -304,3 +338,26 @@ def _best_checkpoint(trainer, out_dir: Path) -> Path | None:
 
 def _write_summary(out_dir: Path, summary: dict) -> None:
     write_json_atomic(out_dir / "summary.json", summary)
+
+
+@contextmanager
+def run_folder_guard() -> Iterator[Path]:
+    """The Hydra job's run folder; removed again when the job fails while the folder holds nothing but
+    what Hydra wrote for this very job (``.hydra/``, the job's log), so a failed start leaves no stub
+    ``outputs/<name>/``. A folder that held anything else when the job began (a run being resumed, a
+    log of an earlier job) is never removed."""
+    hc = HydraConfig.get()
+    out = Path(hc.runtime.output_dir)
+    log_file = out / f"{hc.job.name}.log"
+    own = {str(hc.output_subdir), log_file.name}
+
+    def only_hydra() -> bool:
+        return out.is_dir() and {p.name for p in out.iterdir()} <= own
+
+    fresh = only_hydra() and (not log_file.exists() or log_file.stat().st_size == 0)
+    try:
+        yield out
+    except Exception:
+        if fresh and only_hydra():
+            shutil.rmtree(out, ignore_errors=True)
+        raise

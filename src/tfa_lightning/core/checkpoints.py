@@ -26,7 +26,7 @@ USES = {
     "policy": "a policy checkpoint (python train.py model=tfa, or another policy model, writes "
               "outputs/<name>/checkpoints/*.ckpt)",
     "teacher": "a teacher checkpoint (python train.py model=teacher writes outputs/<name>/checkpoints/teacher.ckpt; "
-               "the one train.py trains for a policy is DATA/teachers/<key>/teacher.ckpt)",
+               "the one train.py trains for a policy is <data.root>/teachers/<key>/teacher.ckpt)",
 }
 ELSEWHERE = {
     "policy": "a policy is evaluated with python eval.py ckpt=PATH or resumed with train.py ckpt_path=PATH",
@@ -62,7 +62,7 @@ def _folder_hint(path: Path) -> str:
 
 def _load(path: Path, flag: str, kind: str, map_location: Any) -> dict[str, Any]:
     """The checkpoint dict, or a CheckpointError that describes the file (never torch's advice)."""
-    wanted = f"give {flag}= {USES[kind]}"
+    wanted = f"pass {flag}=PATH of {USES[kind]}"
     not_one = f"{flag}={path} is not a {kind} checkpoint:"
     if not path.exists():
         raise MissingCheckpoint(f"{flag}={path} does not exist; {wanted}")
@@ -106,7 +106,8 @@ def read_checkpoint(path: str | Path, kind: str, flag: str = "ckpt", model: str 
     found = model_kind(hp["model"])
     if found != kind:
         what = f"a {found} checkpoint (model {name!r}; {ELSEWHERE[found]})" if found else f"a model {name!r} of unknown kind"
-        raise CheckpointError(f"{flag}={path} is not a {kind} checkpoint: it is {what}; give {flag}= {USES[kind]}")
+        raise CheckpointError(f"{flag}={path} is not a {kind} checkpoint: it is {what}; pass {flag}=PATH of "
+                              f"{USES[kind]}")
     if kind == "policy" and "data_info" not in hp:
         raise CheckpointError(f"{flag}={path} is a {name!r} checkpoint without data_info (joint statistics): "
                               f"it was saved by an older version; train it again")

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import cv2
 import imageio.v2 as imageio
 import numpy as np
+
+from tfa_lightning.core.files import atomic_path
 
 
 def write_video(frames: np.ndarray, path: str | Path, fps: int = 10, size: int | None = None) -> Path:
@@ -16,11 +17,8 @@ def write_video(frames: np.ndarray, path: str | Path, fps: int = 10, size: int |
     Written under a hidden name and renamed, so a killed run never leaves a truncated video.
     macro_block_size=1 keeps small frames (32 x 32, 64 x 64) at their size instead of padding them.
     """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     if size is not None:
         frames = [cv2.resize(f, (size, size), interpolation=cv2.INTER_NEAREST) for f in frames]
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
-    imageio.mimsave(tmp, list(frames), fps=fps, macro_block_size=1)
-    os.replace(tmp, path)
-    return path
+    with atomic_path(path) as tmp:
+        imageio.mimsave(tmp, list(frames), fps=fps, macro_block_size=1)
+    return Path(path)

@@ -19,8 +19,7 @@ from __future__ import annotations
 import io
 import json
 import os
-import shutil
-import uuid
+import struct
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,10 +28,13 @@ import cv2
 import numpy as np
 
 from tfa_lightning.core.commands import Command, parse_command
+from tfa_lightning.core.files import atomic_folder, write_file
 
 FORMAT_VERSION = 2  # 2: issue 9 scenes (rivals in the push strip, look-alikes) and seed ranges
 STATE_DIM = 8
-TMP_PREFIX = ".tmp-"  # leftovers of killed writers; collect removes them
+# The way out of a damaged episode: collect_dataset checks every episode and re-collects the broken ones.
+RECOLLECT = "rerun the collect.py (or train.py) command that made this dataset: it re-collects damaged episodes"
+NPY_HEADERS = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}
 META_KEYS = ("format_version", "command", "task", "object", "colour", "seed", "length",
              "renderer", "image_size", "distractors", "success")
 
@@ -87,13 +89,6 @@ class Episode:
 # ---------------------------------------------------------------- writing
 
 
-def _write_bytes(path: Path, data: bytes) -> None:
-    with open(path, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-
-
 def _png(image: np.ndarray) -> bytes:
     ok, buf = cv2.imencode(".png", image)
     if not ok:  # pragma: no cover - cv2 fails only on invalid arrays, checked before
@@ -142,35 +137,19 @@ def write_episode(root: Path | str, name: str, frames: np.ndarray, segs: np.ndar
     renamed. If ``root/name`` already exists (e.g. a concurrent writer of the same
     deterministic episode won the race) the new copy is discarded.
     """
-    root = Path(root)
-    final = root / name
+    final = Path(root) / name
     T = _check_arrays(final, frames, segs, states, actions)
-    tmp = root / f"{TMP_PREFIX}{name}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
-    (tmp / "frames").mkdir(parents=True)
-    (tmp / "seg").mkdir()
-    try:
+    with atomic_folder(final) as tmp:
+        (tmp / "frames").mkdir()
+        (tmp / "seg").mkdir()
         for t in range(T):
-            _write_bytes(tmp / "frames" / f"{t:06d}.png", _png(cv2.cvtColor(frames[t], cv2.COLOR_RGB2BGR)))
-            _write_bytes(tmp / "seg" / f"{t:06d}.png", _png(segs[t]))
-        _write_bytes(tmp / "states.npy", _npy(states))
-        _write_bytes(tmp / "actions.npy", _npy(actions))
+            write_file(tmp / "frames" / f"{t:06d}.png", _png(cv2.cvtColor(frames[t], cv2.COLOR_RGB2BGR)))
+            write_file(tmp / "seg" / f"{t:06d}.png", _png(segs[t]))
+        write_file(tmp / "states.npy", _npy(states))
+        write_file(tmp / "actions.npy", _npy(actions))
         full_meta = {**meta, "format_version": FORMAT_VERSION, "length": T,
                      "image_size": [int(frames.shape[1]), int(frames.shape[2])]}
-        _write_bytes(tmp / "meta.json", json.dumps(full_meta, indent=1, sort_keys=True).encode())
-        try:
-            os.rename(tmp, final)
-        except OSError:
-            if not (final / "meta.json").exists():
-                raise
-            shutil.rmtree(tmp, ignore_errors=True)
-        dir_fd = os.open(root, os.O_RDONLY)  # make the rename itself durable
-        try:
-            os.fsync(dir_fd)
-        finally:
-            os.close(dir_fd)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        write_file(tmp / "meta.json", json.dumps(full_meta, indent=1, sort_keys=True).encode())
     return final
 
 
@@ -201,16 +180,48 @@ def read_meta(path: Path | str) -> dict[str, Any]:
 
 
 def _read_npy(path: Path, T: int) -> np.ndarray:
+    """A float32 [T, 8] array; its header is checked before numpy reads it, so a damaged or foreign
+    file is named as such (numpy's own errors for them talk of pickles)."""
     try:
-        arr = np.load(path, allow_pickle=False)
+        with open(path, "rb") as f:
+            try:
+                shape, fortran, dtype = NPY_HEADERS[np.lib.format.read_magic(f)](f)
+            except (KeyError, ValueError, SyntaxError, EOFError, struct.error):
+                raise EpisodeError(path, f"not a .npy array file (damaged or replaced): {RECOLLECT}") from None
+            if dtype != np.float32 or shape != (T, STATE_DIM):
+                raise EpisodeError(path, f"wrong shape/dtype: expected float32 ({T}, {STATE_DIM}), got {dtype} {shape}")
+            arr = np.fromfile(f, dtype=dtype)
     except FileNotFoundError:
-        raise EpisodeError(path, f"missing file {path.name}") from None
-    except (ValueError, OSError, EOFError) as e:
-        raise EpisodeError(path, f"unreadable .npy ({e})") from None
-    if arr.dtype != np.float32 or arr.shape != (T, STATE_DIM):
-        raise EpisodeError(path, f"wrong shape/dtype: expected float32 ({T}, {STATE_DIM}), "
-                                 f"got {arr.dtype} {arr.shape}")
-    return arr
+        raise EpisodeError(path, f"missing file {path.name}: {RECOLLECT}") from None
+    if arr.size != T * STATE_DIM:
+        raise EpisodeError(path, f"damaged .npy ({arr.size} values after its header, expected "
+                                 f"{T * STATE_DIM}): {RECOLLECT}")
+    return arr.reshape(shape, order="F" if fortran else "C")
+
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+PNG_END = b"\x00\x00\x00\x00IEND\xaeB`\x82"  # the empty IEND chunk every encoder ends with
+PNG_COLOUR = {"frames": 2, "seg": 0}  # IHDR colour type: 8-bit RGB, 8-bit grey
+
+
+def _check_png_header(path: Path, kind: str, image_size: tuple[int, int]) -> None:
+    """The cheap check of one PNG: signature, size and colour type from its header, and the end chunk
+    (a truncated file has none). Decoding (read_png) also catches damage inside the file."""
+    with open(path, "rb") as f:
+        head = f.read(26)
+        f.seek(max(0, os.fstat(f.fileno()).st_size - len(PNG_END)))
+        tail = f.read()
+    if head[:8] != PNG_SIGNATURE or head[12:16] != b"IHDR":
+        raise EpisodeError(path, f"not a PNG file (empty, damaged or replaced): {RECOLLECT}")
+    if tail != PNG_END:
+        raise EpisodeError(path, f"truncated PNG (no end chunk): {RECOLLECT}")
+    width, height = struct.unpack(">II", head[16:24])
+    depth, colour = head[24], head[25]
+    H, W = image_size
+    if (height, width, depth, colour) != (H, W, 8, PNG_COLOUR[kind]):
+        expected = (H, W, 3) if kind == "frames" else (H, W)
+        raise EpisodeError(path, f"wrong shape/dtype: expected uint8 {expected}, got a {width}x{height} "
+                                 f"{depth}-bit PNG of colour type {colour} ({kind} are type {PNG_COLOUR[kind]})")
 
 
 def _check_png_files(path: Path, T: int) -> None:
@@ -236,7 +247,8 @@ def read_png(path: Path | str, kind: str, image_size: tuple[int, int]) -> np.nda
     flag = cv2.IMREAD_COLOR if kind == "frames" else cv2.IMREAD_UNCHANGED
     image = cv2.imdecode(buf, flag) if buf.size else None
     if image is None:
-        raise EpisodeError(path, "unreadable PNG (truncated or corrupt): recollect this episode")
+        raise EpisodeError(path, "unreadable PNG (truncated or corrupt): rerun collect.py on this dataset with "
+                                 "the same settings and verify=full: it re-collects damaged episodes")
     H, W = image_size
     expected = (H, W, 3) if kind == "frames" else (H, W)
     if image.shape != expected or image.dtype != np.uint8:
@@ -254,10 +266,19 @@ def _open(path: Path) -> tuple[dict[str, Any], np.ndarray, np.ndarray]:
 def validate_episode(path: Path | str, decode: bool = False) -> dict[str, Any]:
     """Check an episode folder and return its meta; EpisodeError naming path and problem otherwise.
 
-    Always checks meta, file presence and counts, and the arrays' shapes and dtypes;
-    ``decode=True`` also decodes every PNG (slower; readers decode on access anyway).
+    Always checks meta, file presence and counts, the arrays' shapes and dtypes, and each PNG's
+    header and end (a truncated or replaced frame); ``decode=True`` also decodes every PNG
+    (slower; catches damage inside a file too).
     """
-    return read_episode(path, images=decode).meta
+    path = Path(path)
+    meta, _, _ = _open(path)
+    size = tuple(meta["image_size"])
+    for t in range(meta["length"]):
+        for kind in ("frames", "seg"):
+            _check_png_header(path / kind / f"{t:06d}.png", kind, size)
+    if decode:
+        read_episode(path, images=True)
+    return meta
 
 
 def read_episode(path: Path | str, images: bool = True) -> Episode:

@@ -9,13 +9,12 @@ check it is continuing the same dataset) and again when the dataset is whole.
 
 from __future__ import annotations
 
-import hashlib
 import json
-import os
 from pathlib import Path
 from typing import Any
 
 from tfa_lightning.core.commands import COLOUR_CLASSES, COMMANDS, OBJECT_CLASSES, VOCAB, Command
+from tfa_lightning.core.files import digest, json_bytes
 from tfa_lightning.data.episode import FORMAT_VERSION
 
 MANIFEST = "manifest.json"
@@ -28,17 +27,7 @@ class ManifestError(ValueError):
 
 def settings_hash(settings: dict[str, Any]) -> str:
     """Short stable hash of the settings that determine the episodes' content."""
-    return hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:16]
-
-
-def write_json_atomic(path: Path, data: dict[str, Any]) -> None:
-    """Write JSON beside ``path`` and rename over it, so readers see the old or the new file, never half."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "w") as f:
-        json.dump(data, f, indent=1)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    return digest(json_bytes(settings))
 
 
 def split_episodes(names: list[str], fraction: float = VAL_FRACTION) -> tuple[list[str], list[str]]:
@@ -51,7 +40,7 @@ def split_episodes(names: list[str], fraction: float = VAL_FRACTION) -> tuple[li
     if len(names) < 2:
         return sorted(names), []
     n_val = max(1, round(fraction * len(names)))
-    by_hash = sorted(names, key=lambda n: hashlib.sha256(n.encode()).hexdigest())
+    by_hash = sorted(names, key=lambda n: digest(n, length=None))
     val = set(by_hash[:n_val])
     return sorted(n for n in names if n not in val), sorted(val)
 

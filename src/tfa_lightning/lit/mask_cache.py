@@ -9,17 +9,16 @@ last, so a killed build resumes where it stopped.
 
 from __future__ import annotations
 
-import hashlib
 import json
-import os
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
+from tfa_lightning.core.files import digest, json_bytes, save_npy_atomic, write_json_atomic
 from tfa_lightning.data.episode import read_episode, read_png
-from tfa_lightning.data.manifest import read_manifest, write_json_atomic
+from tfa_lightning.data.manifest import read_manifest
 from tfa_lightning.lit.teacher import load_teacher
 
 COMPLETE = "complete.json"
@@ -27,12 +26,7 @@ COMPLETE = "complete.json"
 
 def masks_key(teacher_ckpt: str | Path, mask: dict[str, Any]) -> str:
     """The cache key: a hash of the checkpoint file's contents and the mask settings."""
-    h = hashlib.sha256()
-    with open(teacher_ckpt, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    h.update(json.dumps(mask, sort_keys=True).encode())
-    return h.hexdigest()[:16]
+    return digest(Path(teacher_ckpt), json_bytes(mask))
 
 
 def _complete(out: Path, names: list[str]) -> bool:
@@ -41,13 +35,6 @@ def _complete(out: Path, names: list[str]) -> bool:
     except (FileNotFoundError, json.JSONDecodeError):
         return False
     return done.get("episodes") == names and all((out / f"{n}.npy").is_file() for n in names)
-
-
-def _save_atomic(path: Path, array: np.ndarray) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as f:
-        np.save(f, array, allow_pickle=False)
-    os.replace(tmp, path)
 
 
 @torch.no_grad()
@@ -79,7 +66,7 @@ def build_mask_cache(teacher_ckpt: str | Path, dataset_root: str | Path, batch_s
         for i in range(0, len(frames), batch_size):
             x = torch.from_numpy(frames[i:i + batch_size]).to(device).permute(0, 3, 1, 2).float() / 127.5 - 1
             masks.append(teacher.mask(x, tokens.expand(len(x), -1)))
-        _save_atomic(target, (torch.cat(masks) * 255).round().to(torch.uint8).cpu().numpy())
+        save_npy_atomic(target, (torch.cat(masks) * 255).round().to(torch.uint8).cpu().numpy())
     write_json_atomic(out / COMPLETE, {"teacher_ckpt": str(teacher_ckpt), "mask": teacher.mask_options,
                                        "episodes": names})
     return out

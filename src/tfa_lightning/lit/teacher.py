@@ -29,6 +29,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
+from tfa_lightning.core.checkpoints import read_checkpoint
 from tfa_lightning.core.commands import CONTENT_INDEX, VOCAB
 from tfa_lightning.lit.teacher_figure import plot_attention_examples, top_words
 from tfa_lightning.models.attention_metrics import attention_on_target, uniform_on_target, word_retrieval
@@ -142,16 +143,11 @@ class LitTeacher(L.LightningModule):
         return torch.optim.Adam(params, lr=float(m.get("lr", 1e-3)), weight_decay=float(m.get("weight_decay", 0.0)))
 
 
-def load_teacher(path: str | Path, map_location: str | torch.device = "cpu") -> LitTeacher:
-    """A trained teacher from its checkpoint, loaded safely (``weights_only``), in eval mode."""
-    try:
-        ckpt = torch.load(str(path), map_location=map_location, weights_only=True)
-    except FileNotFoundError:
-        raise FileNotFoundError(f"teacher checkpoint {path} does not exist") from None
-    hp = ckpt.get("hyper_parameters", {})
-    if hp.get("model", {}).get("name") != "teacher":
-        raise ValueError(f"{path} is not a teacher checkpoint (hyper_parameters.model.name="
-                         f"{hp.get('model', {}).get('name')!r}); train one with python train.py model=teacher")
+def load_teacher(path: str | Path, map_location: str | torch.device = "cpu",
+                 flag: str = "model.teacher.ckpt") -> LitTeacher:
+    """A trained teacher from its checkpoint (``core.checkpoints``: safe, clear errors), in eval mode."""
+    ckpt = read_checkpoint(path, "teacher", flag=flag, map_location=map_location)
+    hp = ckpt["hyper_parameters"]
     teacher = LitTeacher(hp["model"], hp["data_info"], pretrained=False)
     try:
         teacher.load_state_dict(ckpt["state_dict"])

@@ -43,6 +43,7 @@ from typing import Any
 from scipy.stats import binomtest, norm
 
 from tfa_lightning.core.commands import COMMANDS, TASKS, parse_command
+from tfa_lightning.core.files import atomic_path, write_json_atomic, write_text_atomic
 from tfa_lightning.core.seeds import RANGES, check_range, range_of
 
 FORMAT_VERSION = 2  # 2: strict success beside lenient_success, and the seed range (issue 9)
@@ -282,12 +283,15 @@ def results_payload(protocols: dict[str, list[dict[str, Any]]], meta: dict[str, 
 
 
 def check_free(out_dir: str | Path) -> None:
-    """Raise when ``out_dir`` already holds results (call it before the work, not only after)."""
-    existing = [str(Path(out_dir) / n) for n in RESULT_FILES if (Path(out_dir) / n).exists()]
-    if existing:
+    """Raise when ``out_dir`` already holds results (call it before the work, not only after).
+
+    results.json is written last (:func:`write_results`), so it alone says the results are whole;
+    a results.md or .csv without it is what a killed write left, and is replaced.
+    """
+    existing = Path(out_dir) / RESULT_FILES[0]
+    if existing.exists():
         raise FileExistsError(
-            f"results already exist: {', '.join(existing)}; choose another output folder (out=...) "
-            "or remove them first"
+            f"results already exist: {existing}; choose another output folder (out=...) or remove them first"
         )
 
 
@@ -297,11 +301,11 @@ def write_results(out_dir: str | Path, results: dict[str, Any], overwrite: bool 
     paths = [out / name for name in RESULT_FILES]
     if not overwrite:
         check_free(out)
-    out.mkdir(parents=True, exist_ok=True)
     rows = table_rows(results)
-    paths[0].write_text(json.dumps(results, indent=1))
-    paths[1].write_text(markdown(rows))
-    write_csv(rows, paths[2])
+    write_text_atomic(paths[1], markdown(rows))
+    with atomic_path(paths[2]) as tmp:
+        write_csv(rows, tmp)
+    write_json_atomic(paths[0], results)  # last: its presence means the three are whole
     return paths
 
 

@@ -9,43 +9,42 @@ attempts still able to change which attempts are the first N successes, so the
 result is the same whatever the number of workers or where an earlier run was
 killed. Episodes are written atomically (``episode.write_episode``), so
 a killed run leaves only hidden temp folders, which the next run removes.
+
+Every run first validates its settings (building one env: before anything is
+written, so a failed start leaves nothing behind), then checks every episode
+already on disk (cheaply: files, PNG headers and ends, array shapes; every
+frame decoded with ``verify="full"``) and re-collects the damaged ones from
+their own seeds, which gives them back byte for byte.
 """
 
 from __future__ import annotations
 
 import fcntl
 import json
-import math
 import multiprocessing as mp
 import shutil
 import sys
 import time
 from collections import Counter
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Any
 
 import cv2
 
 from tfa_lightning.core.commands import COMMANDS, Command, commands_for_task
+from tfa_lightning.core.files import TMP_PREFIX, write_json_atomic
+from tfa_lightning.core.pool import WorkerPool
 from tfa_lightning.core.seeds import SEEDS_PER_COMMAND, train_seed
 from tfa_lightning.data.episode import (
     FORMAT_VERSION,
-    TMP_PREFIX,
+    RECOLLECT,
     EpisodeError,
     episode_index,
     episode_name,
     validate_episode,
     write_episode,
 )
-from tfa_lightning.data.manifest import (
-    MANIFEST,
-    ManifestError,
-    build_manifest,
-    read_manifest,
-    settings_hash,
-    write_json_atomic,
-)
+from tfa_lightning.data.manifest import MANIFEST, ManifestError, build_manifest, read_manifest, settings_hash
 from tfa_lightning.rollout.runner import run_episode
 from tfa_lightning.sim.env import TabletopEnv
 from tfa_lightning.sim.expert import ScriptedExpert
@@ -54,6 +53,9 @@ SUMMARY = "collect_summary.json"
 LOCK = ".collect.lock"
 
 Job = tuple[int, int]  # (command index in COMMANDS, attempt)
+VERIFY = ("quick", "full")  # how existing episodes are checked: files, headers and shapes | every frame decoded
+# How collect.py spells the options its messages name; train.py passes its own (data_root=, data_overwrite=).
+COLLECT_PY = {"out": "out", "overwrite": "overwrite"}
 
 
 def name_of(job: Job) -> str:
@@ -62,6 +64,12 @@ def name_of(job: Job) -> str:
 
 def job_of(name: str) -> Job:
     return divmod(episode_index(name), SEEDS_PER_COMMAND)
+
+
+def describe(job: Job, base: int) -> str:
+    ci, attempt = job
+    return (f"{name_of(job)}: {COMMANDS[ci].sentence!r}, attempt {attempt}, "
+            f"seed {train_seed(base, ci, attempt)}")
 
 
 # ---------------------------------------------------------------- one worker (a process, or the caller when workers=1)
@@ -86,24 +94,21 @@ def _scene_meta(env) -> dict[str, Any]:
     return {"renderer": world.renderer, "distractors": [f"{d.colour} {d.name}" for d in world.distractors]}
 
 
-def _run_chunk(jobs: list[Job]) -> list[dict[str, Any]]:
-    """Run the expert on each job; save the successes; return one record per job."""
+def _run_job(job: Job) -> dict[str, Any]:
+    """Run the expert on one attempt; save it if it succeeded; return its record."""
     env, expert, out, base = _WORKER["env"], _WORKER["expert"], _WORKER["out"], _WORKER["seed"]
-    records = []
-    for ci, attempt in jobs:
-        command = COMMANDS[ci]
-        seed = train_seed(base, ci, attempt)
-        t0 = time.perf_counter()
-        result = run_episode(env, expert, command, seed, record=True)
-        if result.success:
-            meta = {"command": command.sentence, "task": command.task, "object": command.object,
-                    "colour": command.colour, "seed": seed, "command_index": ci, "attempt": attempt,
-                    "success": True, "expert": type(expert).__name__, **_scene_meta(env)}
-            write_episode(out, name_of((ci, attempt)), result.frames, result.segs, result.states,
-                          result.actions, meta)
-        records.append({"job": (ci, attempt), "success": result.success, "failure": result.failure,
-                        "steps": result.steps, "seconds": time.perf_counter() - t0})
-    return records
+    ci, attempt = job
+    command = COMMANDS[ci]
+    seed = train_seed(base, ci, attempt)
+    t0 = time.perf_counter()
+    result = run_episode(env, expert, command, seed, record=True)
+    if result.success:
+        meta = {"command": command.sentence, "task": command.task, "object": command.object,
+                "colour": command.colour, "seed": seed, "command_index": ci, "attempt": attempt,
+                "success": True, "expert": type(expert).__name__, **_scene_meta(env)}
+        write_episode(out, name_of(job), result.frames, result.segs, result.states, result.actions, meta)
+    return {"job": job, "success": result.success, "failure": result.failure, "steps": result.steps,
+            "seconds": time.perf_counter() - t0}
 
 
 # ---------------------------------------------------------------- the dataset folder
@@ -140,42 +145,76 @@ def _remove_leftovers(out: Path) -> int:
     return len(leftovers)
 
 
-def _check_existing(out: Path, settings: dict[str, Any], overwrite: bool) -> None:
-    if overwrite:
-        _clear(out)
+def _check_existing(out: Path, settings: dict[str, Any], spelling: dict[str, str]) -> None:
+    """Refuse a folder that is not a dataset of these settings (nothing is written before this passes)."""
+    if not out.is_dir():
         return
+    other, replace = f"{spelling['out']}=DIR", f"{spelling['overwrite']}=true"
     if not (out / MANIFEST).exists():
         foreign = [p.name for p in out.iterdir() if p.name not in (LOCK,) and not p.name.startswith(TMP_PREFIX)]
         if foreign:
             raise FileExistsError(f"{out} is not empty and has no {MANIFEST} (not a dataset made by collect.py; "
-                                  f"found {sorted(foreign)[:5]}): choose another out=DIR or pass overwrite=true")
+                                  f"found {sorted(foreign)[:5]}): choose another {other} or pass {replace}")
         return
     try:
         manifest = read_manifest(out, complete=False)
     except ManifestError as e:
-        raise FileExistsError(f"{e}\nchoose another out=DIR or pass overwrite=true to replace it") from None
+        raise FileExistsError(f"{e}\nchoose another {other} or pass {replace} to replace it") from None
     if manifest["settings_hash"] != settings_hash(settings):
         diff = "\n  ".join(_settings_diff(manifest["settings"], settings))
         raise FileExistsError(
             f"{out} holds a dataset collected with other settings:\n  {diff}\n"
-            f"to keep it, choose another out=DIR; to replace it, pass overwrite=true"
+            f"to keep it, choose another {other}; to replace it, pass {replace}"
         )
 
 
-def _existing_episodes(out: Path, commands: tuple[Command, ...]) -> dict[int, set[int]]:
-    """Attempts already saved, per command index; every folder is validated."""
+def _existing_episodes(out: Path, commands: tuple[Command, ...], verify: str
+                       ) -> tuple[dict[int, set[int]], dict[str, str]]:
+    """Attempts already saved, per command index, and the damaged episodes (name -> problem): complete
+    folders are atomic, so a bad one was damaged later, and its seed makes it again."""
     wanted = {COMMANDS.index(c) for c in commands}
     done: dict[int, set[int]] = {ci: set() for ci in wanted}
+    damaged: dict[str, str] = {}
     for p in sorted(out.glob("episode_*")):
         try:
             ci, attempt = job_of(p.name)
         except ValueError:
             raise EpisodeError(p, "unexpected folder name in a dataset; remove it") from None
-        meta = validate_episode(p)  # complete folders are atomic; a bad one was damaged later
-        if ci not in wanted or meta["command"] != COMMANDS[ci].sentence:
-            raise EpisodeError(p, f"episode of {meta['command']!r} does not belong to this dataset's task")
+        if ci not in wanted:
+            raise EpisodeError(p, f"an episode of {COMMANDS[ci].sentence!r}, which is not one of this dataset's "
+                                  f"commands; remove it")
+        try:
+            meta = validate_episode(p, decode=verify == "full")
+        except EpisodeError as e:
+            damaged[p.name] = f"{e.path.relative_to(out)}: {e.problem.removesuffix(f': {RECOLLECT}')}"
+            continue
+        if meta["command"] != COMMANDS[ci].sentence:
+            raise EpisodeError(p, f"episode of {meta['command']!r} in the folder of {COMMANDS[ci].sentence!r}; "
+                                  f"remove it")
         done[ci].add(attempt)
-    return done
+    return done, damaged
+
+
+def _check_settings(task: str, n: int, cap: int, seed: Any, workers: Any, verify: str,
+                    sim: dict[str, Any]) -> tuple[tuple[Command, ...], int]:
+    """Every setting checked, before anything is written: (commands, seed). Builds one env (the
+    sim settings' own checks) and every seed the collection may use."""
+    commands = commands_for_task(task)
+    if not 1 <= n <= cap:
+        raise ValueError(f"episodes_per_command={n!r}: use 1..{cap} (max_attempts={cap})")
+    if not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers={workers!r}: use 1 or more")
+    if verify not in VERIFY:
+        raise ValueError(f"verify={verify!r}: use one of {VERIFY}")
+    try:
+        seed = int(seed)
+    except (TypeError, ValueError):
+        raise ValueError(f"seed={seed!r}: use an integer") from None
+    for c in commands:  # the first and the last attempt this collection may run
+        train_seed(seed, COMMANDS.index(c), 0)
+        train_seed(seed, COMMANDS.index(c), cap - 1)
+    TabletopEnv(sim=sim, disturbance=None).close()
+    return commands, seed
 
 
 def _round(done: dict[int, set[int]], tried: dict[int, set[int]], n: int, cap: int) -> list[Job]:
@@ -198,84 +237,76 @@ def _round(done: dict[int, set[int]], tried: dict[int, set[int]], n: int, cap: i
     return [job for _, job in sorted(picks)]
 
 
-def _chunks(jobs: list[Job], workers: int) -> list[list[Job]]:
-    size = max(1, min(4, math.ceil(len(jobs) / (4 * workers))))  # small chunks: balanced tail, fine progress
-    return [jobs[i:i + size] for i in range(0, len(jobs), size)]
-
-
 def collect_dataset(out: Path | str, task: str, episodes_per_command: int, seed: int, workers: int,
                     sim: dict[str, Any], progress: bool = True, overwrite: bool = False,
-                    max_attempts: int | None = None) -> dict[str, Any]:
-    """Collect (or complete) the dataset ``out`` and return the summary written to ``out/collect_summary.json``.
+                    max_attempts: int | None = None, verify: str = "quick",
+                    spelling: dict[str, str] | None = None) -> dict[str, Any]:
+    """Collect (or complete, or repair) the dataset ``out``; return the summary written to
+    ``out/collect_summary.json``.
 
     ``max_attempts`` per command defaults to ``2 * episodes_per_command + 10``: a
     command whose expert fails that often is reported short, not retried forever.
+    ``verify``: "quick" checks existing episodes' files, headers and shapes, "full" decodes
+    every frame too. ``spelling``: how the caller's command names the ``out`` and ``overwrite``
+    options in messages (collect.py's by default).
     """
     from tqdm import tqdm
 
     t_start = time.perf_counter()
-    commands = commands_for_task(task)
+    spelling = {**COLLECT_PY, **(spelling or {})}
     n = int(episodes_per_command)
     cap = min(SEEDS_PER_COMMAND, int(max_attempts) if max_attempts else 2 * n + 10)
-    if not 1 <= n <= cap:
-        raise ValueError(f"episodes_per_command={episodes_per_command!r}: use 1..{cap} (max_attempts={cap})")
-    if int(workers) < 1:
-        raise ValueError(f"workers={workers!r}: use 1 or more")
     sim = json.loads(json.dumps(sim))  # plain JSON types, as the manifest will hold them
-    settings = {"format_version": FORMAT_VERSION, "task": task, "seed": int(seed), "sim": sim}
+    commands, seed = _check_settings(task, n, cap, seed, workers, verify, sim)
+    settings = {"format_version": FORMAT_VERSION, "task": task, "seed": seed, "sim": sim}
     out = Path(out).resolve()
+    if not overwrite:
+        _check_existing(out, settings, spelling)
     out.mkdir(parents=True, exist_ok=True)
 
     with open(out / LOCK, "w") as lock:
         try:
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            raise RuntimeError(f"another collection is writing {out} right now; wait for it or use another out=") from None
-        _check_existing(out, settings, overwrite)
+            raise RuntimeError(f"another collection is writing {out} right now; wait for it or use another "
+                               f"{spelling['out']}=DIR") from None
+        if overwrite:
+            _clear(out)
+        else:
+            _check_existing(out, settings, spelling)  # again, under the lock
         leftovers = _remove_leftovers(out)
-        done = _existing_episodes(out, commands)
+        done, damaged = _existing_episodes(out, commands, verify)
         reused = {ci: len(a) for ci, a in done.items()}
         tried: dict[int, set[int]] = {ci: set() for ci in done}
         outcomes: dict[int, list[dict[str, Any]]] = {ci: [] for ci in done}
 
         jobs = _round(done, tried, n, cap)
         if jobs:
-            write_json_atomic(out / MANIFEST, build_manifest(settings, commands, n))
+            write_json_atomic(out / MANIFEST, build_manifest(settings, commands, n))  # incomplete until the end
+        for name in damaged:  # after the manifest says so: a kill now leaves a dataset readers refuse
+            shutil.rmtree(out / name)
         bar = tqdm(total=len(jobs), desc=f"collect {task}", unit="ep", disable=not progress, file=sys.stderr)
-        pool = None
-        if jobs and workers > 1:
-            ctx = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn")
-            pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
-                                       initargs=(sim, str(out), int(seed)))
-        elif jobs:
-            _init_worker(sim, str(out), int(seed))
-        try:
-            while jobs:
-                for ci, a in jobs:
-                    tried[ci].add(a)
-                if pool is None:
-                    for job in jobs:
-                        _record(_run_chunk([job]), done, outcomes, bar)
-                else:
-                    futures = {pool.submit(_run_chunk, c) for c in _chunks(jobs, workers)}
-                    while futures:
-                        finished, futures = wait(futures, return_when=FIRST_COMPLETED)
-                        for f in finished:
-                            _record(f.result(), done, outcomes, bar)
-                jobs = _round(done, tried, n, cap)
-                bar.total += len(jobs)
-                bar.refresh()
-        finally:
-            bar.close()
-            if pool is not None:
-                pool.shutdown(cancel_futures=True)
-            _close_worker()
+        context = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
+        with WorkerPool(workers, init=_init_worker, initargs=(sim, str(out), seed), close=_close_worker,
+                        context=context) as pool:
+            try:
+                while jobs:
+                    for ci, a in jobs:
+                        tried[ci].add(a)
+                    for _, record in pool.run(_run_job, jobs, describe=lambda job: describe(job, seed)):
+                        _record(record, done, outcomes, bar)
+                    jobs = _round(done, tried, n, cap)
+                    bar.total += len(jobs)
+                    bar.refresh()
+            finally:
+                bar.close()
 
         # The dataset is the first n saved attempts per command (a larger earlier run left more on disk).
         episodes = {COMMANDS[ci].name: [name_of((ci, a)) for a in sorted(done[ci])[:n]] for ci in done}
         manifest = build_manifest(settings, commands, n, episodes)
         summary = _summary(out, task, n, seed, workers, commands, episodes, outcomes, reused, leftovers,
                            time.perf_counter() - t_start)
+        summary["damaged"] = damaged
         changed = not (out / MANIFEST).exists() or json.loads((out / MANIFEST).read_text()) != manifest
         if changed or summary["attempted"]:  # a no-op rerun keeps the files (and the last real run's summary)
             write_json_atomic(out / MANIFEST, manifest)
@@ -285,14 +316,12 @@ def collect_dataset(out: Path | str, task: str, episodes_per_command: int, seed:
     return summary
 
 
-def _record(results: list[dict[str, Any]], done: dict[int, set[int]], outcomes: dict[int, list[dict[str, Any]]],
-            bar) -> None:
-    for r in results:
-        ci, attempt = r["job"]
-        outcomes[ci].append(r)
-        if r["success"]:
-            done[ci].add(attempt)
-        bar.update(1)
+def _record(r: dict[str, Any], done: dict[int, set[int]], outcomes: dict[int, list[dict[str, Any]]], bar) -> None:
+    ci, attempt = r["job"]
+    outcomes[ci].append(r)
+    if r["success"]:
+        done[ci].add(attempt)
+    bar.update(1)
 
 
 def _summary(out: Path, task: str, n: int, seed: int, workers: int, commands: tuple[Command, ...],
@@ -329,6 +358,10 @@ def _print_summary(s: dict[str, Any]) -> None:
     for name, v in s["per_command"].items():
         print(f"  {name:<34} {v['attempted']:>9} {v['succeeded']:>9} {v['saved']:>6} {v['reused']:>6} "
               f"{v['in_dataset']:>6}" + (f"  failures {v['failures']}" if v["failures"] else ""))
+    if s.get("damaged"):
+        print(f"  re-collected {len(s['damaged'])} damaged episode(s):")
+        for name, problem in s["damaged"].items():
+            print(f"    {name}: {problem}")
     if s["short"]:
         print(f"  WARNING: fewer episodes than asked for {s['short']} (the expert failed too often; "
               f"see failures above)")

@@ -11,16 +11,15 @@ arguments give the same list whatever the number of workers.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass
-from multiprocessing import get_context
 from typing import Any
 
 import numpy as np
 import torch
 
 from tfa_lightning.core.commands import COMMANDS, Command, commands_for_task, parse_command
+from tfa_lightning.core.pool import WorkerPool
 from tfa_lightning.core.seeds import eval_seed
 from tfa_lightning.rollout.policies import build_policy, check_spec
 from tfa_lightning.rollout.runner import EpisodeResult, run_episode
@@ -33,6 +32,9 @@ class Job:
     seed: int
     record: bool  # keep frames (videos, figures)
     reconstructions: bool  # keep the generator's x', m' per step (the gorilla figure)
+
+    def __str__(self) -> str:
+        return f"the evaluation episode of {self.command!r} on seed {self.seed}"
 
 
 def resolve_commands(commands: str | Sequence[str | Command]) -> list[Command]:
@@ -126,6 +128,13 @@ def _init_worker(*args) -> None:
     _WORKER = _Worker(*args)
 
 
+def _close_worker() -> None:
+    global _WORKER
+    if _WORKER is not None:
+        _WORKER.close()
+    _WORKER = None
+
+
 def _run_job(job: Job) -> EpisodeResult:
     assert _WORKER is not None
     return _WORKER(job)
@@ -172,20 +181,10 @@ def evaluate(
         bar = tqdm(total=len(jobs), desc=f"rollouts ({spec['kind']})", unit="ep")
     results = []
     workers = max(1, min(int(workers), len(jobs)))
-    if workers == 1:
-        worker = _Worker(*args)
-        try:
-            with _one_thread():
-                for job in jobs:
-                    results.append(worker(job))
-                    bar is not None and bar.update()
-        finally:
-            worker.close()
-    else:
-        with ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=_init_worker, initargs=args) as pool:
-            for result in pool.map(_run_job, jobs):
-                results.append(result)
-                bar is not None and bar.update()
+    with _one_thread(), WorkerPool(workers, init=_init_worker, initargs=args, close=_close_worker) as pool:
+        for _, result in pool.run(_run_job, jobs, ordered=True):
+            results.append(result)
+            bar is not None and bar.update()
     if bar is not None:
         bar.close()
     return results

@@ -9,7 +9,7 @@ A policy spec is a plain dict, so it crosses a process boundary cheaply:
 - ``{"kind": "checkpoint", "path": PATH, "sample": None}``: a trained policy file
   (``sample`` None: the model's own ``sample_actions``);
 - ``{"kind": "agent_spec", "spec": agent_spec(module)}``: a live LightningModule
-  (the training callback), rebuilt by ``tfa_lightning.lit.policy.agent_from_spec``.
+  (the training callback), rebuilt by ``tfa_lightning.rollout.agent.agent_from_spec``.
 
 The world's true state reaches only the expert; the others see the frame alone.
 """
@@ -21,15 +21,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 
+from tfa_lightning.core.checkpoints import read_checkpoint
 from tfa_lightning.core.commands import Command
 from tfa_lightning.lit.policy import LitPolicy
 from tfa_lightning.rollout.agent import PolicyAgent, agent_from_spec
 from tfa_lightning.sim.expert import ScriptedExpert
 
 POLICY_KINDS = ("expert", "blind_expert", "random", "checkpoint", "agent_spec")
-POLICY_MODELS = ("just_encoder", "vae", "wo_tfa", "tfa")  # Table 1's rows, conf/model/*.yaml
 
 
 class RandomPolicy:
@@ -80,30 +79,20 @@ def expert_policy(env) -> ScriptedExpert:
     return ScriptedExpert(env)
 
 
-def read_policy_checkpoint(path: str | Path) -> dict[str, Any]:
-    """The checkpoint in ``path``, loaded safely (``weights_only``), checked to hold a policy.
+def read_policy_checkpoint(path: str | Path, flag: str = "ckpt") -> dict[str, Any]:
+    """The checkpoint in ``path``, loaded safely and checked to hold a policy (``core.checkpoints``):
+    raises before any work when the file is missing, unreadable or another kind (e.g. a teacher)."""
+    return read_checkpoint(path, "policy", flag=flag)
 
-    Raises before any work when the file is missing, unreadable or holds another
-    kind of model (e.g. a teacher checkpoint).
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"checkpoint {path} does not exist; give ckpt=PATH to a policy .ckpt file")
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # pickle errors, truncated files, non-checkpoints
-        raise ValueError(f"cannot load checkpoint {path} safely (weights_only=True): {e}") from e
-    hparams = ckpt.get("hyper_parameters") if isinstance(ckpt, dict) else None
-    if not isinstance(hparams, dict) or "state_dict" not in ckpt:
-        raise ValueError(f"{path} is not a Lightning checkpoint with hyper_parameters; was it saved by train.py?")
-    model = hparams.get("model")
-    name = model.get("name") if isinstance(model, dict) else None
-    if name not in POLICY_MODELS or "data_info" not in hparams:
-        raise ValueError(
-            f"{path} is not a policy checkpoint (hyper_parameters.model.name={name!r}, e.g. a teacher); "
-            f"evaluate a checkpoint of model={'|'.join(POLICY_MODELS)}"
-        )
-    return ckpt
+
+def policy_model(spec: dict[str, Any]) -> dict[str, Any] | None:
+    """The model config (switches such as ``use_generator``) of a trained policy's spec; None for
+    the expert and the random policy."""
+    if spec["kind"] == "checkpoint":
+        return read_policy_checkpoint(spec["path"])["hyper_parameters"]["model"]
+    if spec["kind"] == "agent_spec":
+        return spec["spec"]["hparams"]["model"]
+    return None
 
 
 def load_policy_checkpoint(path: str | Path):

@@ -4,21 +4,70 @@ Both ``eval.py`` and the final evaluation of ``train.py`` call :func:`run_protoc
 the benign protocol and any disturbance protocols on the same seeded scenes,
 videos of the first episodes, the "disappearing gorilla" figure for generator
 models, and results.json / .md / .csv.
+
+Each protocol's episode records are written (atomically) to
+``out/protocols/<name>.json`` as soon as the protocol finishes, and results.json
+last. A rerun into the same ``out`` with the same settings runs only the
+protocols still missing (none once results.json is there); with other settings
+it is refused before any work.
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from tfa_lightning.core.commands import Command
+from tfa_lightning.core.files import write_json_atomic
 from tfa_lightning.core.video import write_video
 from tfa_lightning.report import tables
 from tfa_lightning.report.gorilla import gorilla_figure
 from tfa_lightning.rollout.evaluate import evaluate
+from tfa_lightning.rollout.policies import policy_model
+from tfa_lightning.sim.disturbances import Disturbances
+from tfa_lightning.sim.env import TabletopEnv
 
-GENERATOR_MODELS = ("vae", "wo_tfa", "tfa")  # models whose generator gives x', m' (the gorilla figure)
+PROTOCOLS = "protocols"  # out/protocols/<name>.json: one finished protocol (meta + episode records)
+
+
+def _settings_diff(old: dict[str, Any], new: dict[str, Any], prefix: str = "") -> list[str]:
+    diff = []
+    for k in sorted(set(old) | set(new)):
+        a, b = old.get(k, "<unset>"), new.get(k, "<unset>")
+        if isinstance(a, dict) and isinstance(b, dict):
+            diff += _settings_diff(a, b, f"{prefix}{k}.")
+        elif a != b:
+            diff.append(f"{prefix}{k}: {a!r} (in the folder) vs {b!r} (asked)")
+    return diff
+
+
+def finished_protocols(out: Path, meta: dict[str, Any], out_flag: str | None = "out") -> dict[str, list[dict]]:
+    """Episode records of the protocols ``out`` already holds for these settings (``meta``).
+
+    Raises FileExistsError, before any work, when ``out`` holds an evaluation with other settings.
+    ``out_flag`` is how the calling command names the output folder (None: it has no such option).
+    """
+    elsewhere = f"choose another output folder ({out_flag}=DIR), " if out_flag else ""
+    found: list[tuple[Path, dict[str, Any], dict[str, list[dict]]]] = []
+    if (out / "results.json").exists():
+        payload = tables.load_results(out / "results.json")
+        found.append((out / "results.json", payload["meta"],
+                      {k: v["episodes"] for k, v in payload["protocols"].items()}))
+    else:
+        for path in sorted((out / PROTOCOLS).glob("*.json")):
+            saved = json.loads(path.read_text())
+            found.append((path, saved["meta"], {path.stem: saved["episodes"]}))
+    done: dict[str, list[dict]] = {}
+    for path, old, records in found:
+        if old != meta:
+            diff = "\n  ".join(_settings_diff(old, meta))
+            raise FileExistsError(f"results already exist: {path} comes from an evaluation with other settings:\n"
+                                  f"  {diff}\n{elsewhere}rerun with its settings to complete it, or remove {out} "
+                                  "first; nothing was overwritten")
+        done.update(records)
+    return done
 
 
 def run_protocols(
@@ -33,21 +82,39 @@ def run_protocols(
     workers: int = 1,
     n_videos: int = 0,
     progress: bool = True,
+    out_flag: str | None = "out",
     seed_range: str = "test",
+    factors: dict[str, list[str]] | None = None,
 ) -> dict[str, Any]:
-    """Run every protocol (name -> disturbance config, None = benign); returns the results payload."""
-    tables.check_free(out)  # before the work, not after
-    meta = dict(meta, episodes_per_command=episodes, start_seed=start_seed, seed_range=seed_range, sim=sim,
-                disturbances={k: v for k, v in protocols.items() if v is not None})
-    gorilla = spec["kind"] == "checkpoint" and meta.get("method") in GENERATOR_MODELS
-    records = {}
-    for name, disturbance in protocols.items():
+    """Run every protocol (name -> disturbance config, None = benign) that ``out`` does not hold yet;
+    returns the results payload (see the module docstring for reruns; ``out_flag``: finished_protocols).
+    ``factors``: protocol name -> the held-out scene factors its scenes get (``sim.factors``, sim/factors.py)."""
+    factors = {k: list(v) for k, v in (factors or {}).items()}
+    unknown = sorted(set(factors) - set(protocols))
+    if unknown:
+        raise ValueError(f"factors name protocols {unknown} that are not run; protocols: {list(protocols)}")
+    sims = {name: dict(sim, factors=[*sim.get("factors", []), *factors.get(name, [])]) if name in factors else sim
+            for name in protocols}
+    meta = json.loads(json.dumps(dict(meta, episodes_per_command=episodes, start_seed=start_seed,
+                                      seed_range=seed_range, sim=sim,
+                                      disturbances={k: v for k, v in protocols.items() if v is not None},
+                                      **({"factors": factors} if factors else {}))))
+    done = finished_protocols(out, meta, out_flag)  # before the work, not after
+    if (out / "results.json").exists():
+        return tables.load_results(out / "results.json")
+    missing = {name: d for name, d in protocols.items() if name not in done}
+    for name, disturbance in missing.items():  # every setting checked before the first episode
+        TabletopEnv(sim=dict(sims[name]), disturbance=None).close()
+        Disturbances.from_config(disturbance).check_tasks({c.task for c in commands})
+    model = policy_model(spec)
+    gorilla = bool(model and model["use_generator"])  # G gives x', m' for the gorilla figure
+    for name, disturbance in missing.items():
         results = evaluate(
-            spec, commands, episodes, start_seed=start_seed, sim=sim, disturbance=disturbance,
+            spec, commands, episodes, start_seed=start_seed, sim=sims[name], disturbance=disturbance,
             workers=workers, keep_frames=n_videos, seed_range=seed_range,
             keep_reconstructions=n_videos if gorilla and disturbance is not None else 0, progress=progress,
         )
-        records[name] = [dict(r.record(), method=meta.get("method")) for r in results]
+        records = [dict(r.record(), method=meta.get("method")) for r in results]
         kept = [r for r in results if r.frames is not None]
         for r in kept:
             write_video(r.frames, out / "videos" / f"{name}_{r.seed}.mp4")
@@ -55,7 +122,9 @@ def run_protocols(
         if shown:  # an episode in which the disturbance fired, when one did
             r = next((r for r in shown if r.disturbances), shown[0])
             gorilla_figure(r, out / f"gorilla_{name}_{r.seed}.png")
-    payload = tables.results_payload(records, meta)
+        write_json_atomic(out / PROTOCOLS / f"{name}.json", {"meta": meta, "episodes": records})  # after its files
+        done[name] = records
+    payload = tables.results_payload({name: done[name] for name in protocols}, meta)
     tables.write_results(out, payload)
     return payload
 
