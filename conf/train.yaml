@@ -1,7 +1,12 @@
 # python train.py model=tfa task=push        (the main job: data -> teacher -> policy -> evaluation)
 # python train.py -m model=vae,tfa           (a sweep; one Hydra job per model)
+# python train.py scale=paper                (the authors' sizes and, with them, experiment=paper)
 defaults:
-  - scale: cpu
+  - scale: cpu          # sizes (conf/scale)
+  # The method's settings (conf/experiment): by default the experiment named like the scale;
+  # any pair composes (scale=cpu experiment=paper: the paper's settings at cpu sizes; give it
+  # its own name=..., the run folder is named after the scale).
+  - experiment: ${scale}
   - task: push
   - sim: default
   - data: default

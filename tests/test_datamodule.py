@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from tfa_lightning.core.commands import MAX_TOKENS, VOCAB, WORD_INDEX, absent_target, parse_command, scene_object
-from tfa_lightning.data.datasets import val_episodes, window_starts
+from tfa_lightning.data.datasets import window_starts
 from tfa_lightning.data.episode import EpisodeError, read_episode
 from tfa_lightning.data.manifest import read_manifest
 from tfa_lightning.lit.datamodule import EpisodeDataModule
@@ -109,7 +109,7 @@ def test_windows_line_up_frames_with_next_step_targets(push_dataset):
     mean, std = (np.array(dm.data_info["joint_stats"][k], np.float32) for k in ("mean", "std"))
     val = _raw(push_dataset, "val")
     items = dm.val_set.items
-    assert sum(start == 0 for _, start in items) == len(val)  # one `first` window per episode
+    assert sum(start == 0 for _, start in items) == len(val)  # one window from step 0 per episode
     for idx in range(0, len(items), 5):
         i, start = items[idx]
         e, sample = val[i], dm.val_set[idx]
@@ -118,10 +118,9 @@ def test_windows_line_up_frames_with_next_step_targets(push_dataset):
         # targets[t]: the action taken at frame t, i.e. the joint targets sent after seeing it
         np.testing.assert_allclose(sample["targets"].numpy() * std + mean, e.actions[steps], atol=1e-5)
         np.testing.assert_allclose(sample["states"].numpy() * std + mean, e.states[steps], atol=1e-5)
-        assert bool(sample["first"]) == (start == 0)
     batch = next(iter(dm.train_dataloader()))
     assert batch["frames"].shape == (2, 4, 3, 32, 32) and batch["states"].shape == batch["targets"].shape == (2, 4, 8)
-    assert batch["first"].dtype == torch.bool and "masks" not in batch
+    assert "masks" not in batch
     assert batch["frames"].min() >= -1 and batch["frames"].max() <= 1
 
 
@@ -196,13 +195,6 @@ def test_in_memory_workers_and_command_filter_give_the_same_samples(push_dataset
         torch.testing.assert_close(a[key], b[key], msg=key)
     with pytest.raises(ValueError, match="not in the dataset"):
         EpisodeDataModule(push_dataset, commands=["pick up the red bowl"]).setup()
-
-
-def test_val_episodes_are_the_manifest_val_split(push_dataset):
-    episodes = list(val_episodes(push_dataset))
-    assert [e.name for e in episodes] == read_manifest(push_dataset)["split"]["val"]
-    assert {e.command for e in episodes} == {parse_command(c["sentence"]) for c in read_manifest(push_dataset)["commands"]}
-    assert all(e.frames is not None for e in episodes)
 
 
 def test_target_offset_and_window_stride(push_dataset):

@@ -51,7 +51,6 @@ def _windows(n: int) -> list[dict[str, torch.Tensor]]:
             "frames": frames, "masks": frames * (frames > 0.5), "bow": torch.from_numpy(c.bag_of_words()),
             "tokens": torch.from_numpy(c.tokens()), "object": torch.tensor(c.object_id),
             "colour": torch.tensor(c.colour_id), "states": torch.zeros(T, 8), "targets": torch.randn(T, 8, generator=g),
-            "first": torch.tensor(True),
         })  # fmt: skip
     return out
 
@@ -125,6 +124,10 @@ def test_teacher_checkpoint_and_missing_file_are_clear_errors(tmp_path):
 
 @pytest.mark.slow
 def test_expert_and_random_floor_through_eval(tmp_path):
+    proc = _eval(tmp_path, "policy=expert", "sim.max_steps=200", f"out={tmp_path / 'e'}", "n_videos=0", "workers=1")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    agg = json.loads((tmp_path / "e" / "results.json").read_text())["protocols"]["benign"]["aggregate"]
+    assert agg["overall"]["k"] == agg["overall"]["n"] == 2  # the ceiling: the expert succeeds in both scenes
     proc = _eval(tmp_path, "policy=random", "sim.max_steps=8", f"out={tmp_path / 'r'}", "n_videos=0", "workers=1")
     assert proc.returncode == 0, proc.stderr[-3000:]
     res = json.loads((tmp_path / "r" / "results.json").read_text())

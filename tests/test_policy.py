@@ -20,6 +20,7 @@ from torch.utils.data import DataLoader
 from tfa_lightning.core.commands import COLOUR_CLASSES, COMMANDS, MAX_TOKENS, OBJECT_CLASSES, VOCAB
 from tfa_lightning.lit.policy import LitPolicy
 from tfa_lightning.rollout.agent import PolicyAgent, agent_from_spec, agent_spec
+from tfa_lightning.rollout.policies import load_policy_checkpoint, policy_model
 
 torch.set_num_threads(1)
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -65,7 +66,6 @@ def windows(n: int, seed: int = 0) -> list[dict[str, torch.Tensor]]:
             "bow": torch.from_numpy(command.bag_of_words()), "tokens": torch.from_numpy(command.tokens()),
             "object": torch.tensor(command.object_id), "colour": torch.tensor(command.colour_id),
             "states": torch.from_numpy(states), "targets": torch.from_numpy(targets),
-            "first": torch.tensor(True),
         })  # fmt: skip
     assert out[0]["tokens"].shape == (MAX_TOKENS,)
     return out
@@ -103,7 +103,7 @@ def test_each_model_trains_and_its_losses_fall(name):
     torch.manual_seed(0)
     cfg = model_config(name)
     assert cfg["name"] == name and cfg["image_size"] == SIZE and cfg["width"] == 8
-    assert cfg["needs_teacher"] is (name in ("tfa", "vae")) and ("teacher" in cfg) is cfg["needs_teacher"]
+    assert cfg["use_masks"] is (name in ("tfa", "vae")) and ("teacher" in cfg) is cfg["use_masks"]
     data = windows(8)
     if not cfg["use_masks"]:
         for w in data:
@@ -121,6 +121,137 @@ def test_each_model_trains_and_its_losses_fall(name):
     assert int(module.batches_seen) == len(hist) == 24
     assert module.trainer.global_step == 24 * (2 if cfg["use_discriminator"] else 1)  # why we count ourselves
     assert np.isfinite(float(module.trainer.callback_metrics["val/action_mse"]))
+
+
+def _batch(n: int = 4, seed: int = 0) -> dict[str, torch.Tensor]:
+    data = windows(n, seed)
+    return {k: torch.stack([w[k] for w in data]) for k in data[0]}
+
+
+def _losses(module: LitPolicy, batch: dict[str, torch.Tensor]) -> tuple[dict[str, torch.Tensor], dict]:
+    """Every loss term of one batch (D's and G's), without a step; the same G(z ~ N(0, I)) draw each call."""
+    torch.manual_seed(1)
+    with torch.no_grad():
+        inp = module.inputs(batch)
+        fwd = module.visual_forward(inp)
+        losses = module.generator_losses(inp, fwd)
+        if module.discriminator is not None:
+            losses |= module.discriminator_losses(inp, fwd)
+    return losses, fwd
+
+
+def test_vae_gan_losses_are_the_papers_equations():
+    """Each term of L_D and L_G (eqs. 7-14) against a direct computation from E, G, D and the motor net."""
+    torch.manual_seed(0)
+    cfg = model_config("tfa")
+    weights = {"real": 0.5, "fake": 2.0, "noise": 0.3, "gd": 0.1, "rec": 1.5, "prior": 0.25, "motor": 0.7, "fea": 0.2}
+    cfg["loss_weights"] = weights
+    module = LitPolicy(cfg, DATA_INFO).eval()  # BatchNorm on running statistics and z = mu: repeatable calls
+    batch = _batch()
+    losses, fwd = _losses(module, batch)
+
+    b, t = batch["frames"].shape[:2]
+    x, m = batch["frames"].flatten(0, 1), batch["masks"].flatten(0, 1)
+    bow = batch["bow"].repeat_interleave(t, 0)
+    s, c = batch["object"].repeat_interleave(t), batch["colour"].repeat_interleave(t)
+    fake_s, fake_c = torch.full_like(s, len(OBJECT_CLASSES)), torch.full_like(c, len(COLOUR_CLASSES))
+    D = module.discriminator
+
+    def nll(image, kind, objects, colours):  # -log P_D(s | X) - log P_D(c | X), from D's logits
+        out = D(image, kind)
+        return -(out.object_logits.log_softmax(1)[torch.arange(len(objects)), objects].mean()
+                 + out.colour_logits.log_softmax(1)[torch.arange(len(colours)), colours].mean())
+
+    with torch.no_grad():
+        mu, logvar = module.encoder(x, bow)
+        x_prime, m_prime = module.generator(mu, bow)
+        x_noise, m_noise = fwd["x_noise"], fwd["m_noise"]  # G(z ~ N(0, I)): the module's own draw
+        torch.testing.assert_close(fwd["x_prime"], x_prime)
+        torch.testing.assert_close(fwd["m_prime"], m_prime)
+        params, _ = module.motor(mu.view(b, t, -1))
+        mixture = torch.distributions.MixtureSameFamily(
+            torch.distributions.Categorical(logits=params.log_alpha),
+            torch.distributions.Independent(torch.distributions.Normal(params.mu, params.sigma[..., None]), 1),
+        )
+        expected = {
+            "real": nll(x, "full", s, c) + nll(m, "masked", s, c),  # eq. 7
+            "fake": nll(x_prime, "full", fake_s, fake_c) + nll(m_prime, "masked", fake_s, fake_c),  # eq. 8
+            "noise": nll(x_noise, "full", fake_s, fake_c) + nll(m_noise, "masked", fake_s, fake_c),  # eq. 9
+            "gd": nll(x_prime, "full", s, c) + nll(m_prime, "masked", s, c),  # eq. 10
+            "fea": ((D(x, "full").features - D(x_prime, "full").features) ** 2).mean()
+            + ((D(m, "masked").features - D(m_prime, "masked").features) ** 2).mean(),  # eq. 11
+            "prior": (0.5 * (mu**2 + logvar.exp() - 1 - logvar)).sum(1).mean() / (3 * SIZE * SIZE),  # eq. 12
+            "rec": ((x_prime - x) ** 2).mean() + ((m_prime - m) ** 2).mean(),  # eq. 13
+            "motor": -mixture.log_prob(batch["targets"]).mean(),  # eq. 14
+        }
+    for term, value in expected.items():
+        torch.testing.assert_close(losses[term], value, rtol=1e-5, atol=1e-6, msg=term)
+    torch.testing.assert_close(losses["d"], sum(weights[k] * expected[k] for k in ("real", "fake", "noise")))
+    torch.testing.assert_close(losses["g"], sum(weights[k] * expected[k]
+                                                for k in ("gd", "fea", "prior", "rec", "motor")))
+
+
+@pytest.mark.parametrize("name", ["tfa", "wo_tfa"])
+def test_only_tfa_feeds_m_into_l_rec_and_d_masked_head(name):
+    """Other masks m change exactly the terms that read m under tfa (L_real, L_rec, L_fea) and nothing
+    under wo_tfa; D's masked head enters every adversarial term of tfa, and wo_tfa has none."""
+    torch.manual_seed(0)
+    cfg = model_config(name)
+    cfg["loss_weights"]["fea"] = 1.0
+    module = LitPolicy(cfg, DATA_INFO).eval()
+    batch = _batch()
+    other = dict(batch, masks=torch.rand_like(batch["masks"]) * 2 - 1)
+    before, fwd = _losses(module, batch)
+    after, _ = _losses(module, other)
+    changed = {k for k in before if not torch.allclose(before[k], after[k])}
+    if name == "wo_tfa":
+        assert changed == set() and set(module.discriminator.heads) == {"full"} and fwd["m_prime"] is None
+        return
+    assert changed == {"real", "rec", "fea", "d", "g"}
+    m_term = lambda masks: torch.nn.functional.mse_loss(fwd["m_prime"], masks.flatten(0, 1))  # noqa: E731
+    torch.testing.assert_close(after["rec"] - before["rec"], m_term(other["masks"]) - m_term(batch["masks"]))
+    assert set(module.discriminator.heads) == {"full", "masked"}
+    with torch.no_grad():
+        module.discriminator.heads["masked"].weight.mul_(0.5)
+    halved, _ = _losses(module, batch)  # L_fea reads D's shared features f_D, not its heads
+    assert all(not torch.allclose(before[k], halved[k]) for k in ("real", "fake", "noise", "gd"))
+    assert all(torch.equal(before[k], halved[k]) for k in ("fea", "rec", "prior", "motor"))
+
+
+def test_a_blind_policy_acts_the_same_whatever_the_command(tmp_path):
+    """model.blind: E and G get a constant instead of the command, in training and in the agent; the switch
+    is in the checkpoint. The same weights reading the command act differently per command."""
+    torch.manual_seed(0)
+    blind = LitPolicy(model_config("tfa_blind"), DATA_INFO)
+    path = tmp_path / "blind.ckpt"
+    torch.save({"state_dict": blind.state_dict(), "hyper_parameters": dict(blind.hparams)}, path)
+    assert policy_model({"kind": "checkpoint", "path": str(path)})["blind"] is True
+    loaded = load_policy_checkpoint(path)  # what eval.py and the final evaluation rebuild
+    frames = _frames(4)
+
+    def actions(module: LitPolicy, command) -> np.ndarray:
+        agent = PolicyAgent(module)
+        agent.reset(command)
+        return np.stack([agent.act(f) for f in frames])
+
+    push = COMMANDS[6:10]
+    acted = [actions(loaded, c) for c in push]
+    assert all(np.array_equal(a, acted[0]) for a in acted[1:])
+    reading = LitPolicy(model_config("tfa"), DATA_INFO)
+    reading.load_state_dict(blind.state_dict())
+    assert not np.allclose(actions(reading, push[0]), actions(reading, push[1]))
+    # Training windows: two batches that differ only in their command give E the same input.
+    batch = _batch()
+    relabelled = dict(batch, bow=batch["bow"].roll(1, dims=0))
+    assert not torch.equal(batch["bow"], relabelled["bow"])
+    loaded.eval()
+    with torch.no_grad():
+        z = [loaded.visual_forward(loaded.inputs(b))["mu"] for b in (batch, relabelled)]
+    torch.testing.assert_close(z[0], z[1])
+    # A checkpoint from before the switch existed reads the command.
+    old = model_config("tfa")
+    del old["blind"]
+    assert LitPolicy(old, DATA_INFO).blind is False
 
 
 class StepSpy(pl.Callback):
@@ -252,8 +383,8 @@ def test_policy_agent_actions_scale_state_and_reconstructions():
     assert first.shape == (4, 8) and first.dtype == np.float32 and np.isfinite(first).all()
     mean, std = np.array(JOINT_STATS["mean"]), np.array(JOINT_STATS["std"])
     assert (np.abs(first - mean) < 10 * std).all()  # denormalised: joint units, not normalised ones
-    x_rec, m_rec = agent.last_reconstruction
-    assert x_rec.shape == m_rec.shape == (SIZE, SIZE, 3) and x_rec.dtype == np.uint8
+    x_prime, m_prime = agent.last_reconstruction
+    assert x_prime.shape == m_prime.shape == (SIZE, SIZE, 3) and x_prime.dtype == np.uint8
     assert not np.allclose(first[0], first[1:])  # the LSTM state moves on
     agent.reset(COMMANDS[8])
     again = np.stack([agent.act(f) for f in frames])
@@ -283,8 +414,8 @@ def test_checkpoint_round_trip_and_agent_spec(tmp_path):
     rebuilt = agent_from_spec(agent_spec(module))
     rebuilt.reset(COMMANDS[8])
     np.testing.assert_array_equal(np.stack([rebuilt.act(f) for f in frames]), expected)
-    x_rec, m_rec = loaded.reconstruct(torch.zeros(2, 3, SIZE, SIZE), torch.zeros(2, len(VOCAB)))
-    assert x_rec.shape == (2, 3, SIZE, SIZE) and m_rec is None  # w/o TFA has no masked branch
+    x_prime, m_prime = loaded.reconstruct(torch.zeros(2, 3, SIZE, SIZE), torch.zeros(2, len(VOCAB)))
+    assert x_prime.shape == (2, 3, SIZE, SIZE) and m_prime is None  # w/o TFA has no masked branch
 
 
 def test_clear_errors():
@@ -292,8 +423,8 @@ def test_clear_errors():
         LitPolicy(model_config("tfa"), {**DATA_INFO, "image_size": 64})
     with pytest.raises(ValueError, match="use_generator"):
         LitPolicy(model_config("just_encoder", use_discriminator=True), DATA_INFO)
-    with pytest.raises(ValueError, match="needs_teacher"):
-        LitPolicy(model_config("wo_tfa", use_masks=True), DATA_INFO)
+    with pytest.raises(ValueError, match="tfa_blind"):  # a blind policy is never labelled like the one that reads
+        LitPolicy(model_config("tfa", blind=True), DATA_INFO)
     module = LitPolicy(model_config("tfa"), DATA_INFO)
     batch = next(iter(DataLoader([{k: v for k, v in w.items() if k != "masks"} for w in windows(2)], batch_size=2)))
     with pytest.raises(KeyError, match="masks"):

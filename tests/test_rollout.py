@@ -111,9 +111,48 @@ def test_callback_logs_success_writes_media_and_checkpoint_keeps_best(tmp_path):
     trainer = pl.Trainer(accelerator="cpu", max_epochs=1, limit_train_batches=1, logger=False,
                          callbacks=[rollout, best], enable_progress_bar=False, enable_model_summary=False)
     trainer.fit(LitPolicy(_model("tfa"), DATA_INFO), datamodule=data)
-    assert trainer.callback_metrics["rollout/success"].item() == 0.0
-    assert rollout.last == {"rollout/success": 0.0, "rollout/success_push": 0.0, "rollout/push_blue_box": 0.0}
+    logged = {k: float(v) for k, v in trainer.callback_metrics.items() if k.startswith("rollout/")}
+    assert logged == {"rollout/success": 0.0, "rollout/success_push": 0.0, "rollout/push_blue_box": 0.0}
     assert best.best_model_path and best.best_model_score is not None
     folder = tmp_path / "rollouts" / "epoch_000"
     assert (folder / "results.json").exists() and len(list(folder.glob("video_*.mp4"))) == 1
     assert (folder / "reconstructions.png").stat().st_size > 1000
+
+
+@pytest.mark.slow
+def test_best_checkpoint_keeps_the_rollout_epoch_with_more_success(tmp_path):
+    """Three rollout epochs, the middle one with more success: ModelCheckpoint on rollout/success keeps it."""
+    import lightning.pytorch as pl
+    from lightning.pytorch.callbacks import ModelCheckpoint
+    from test_eval import DATA_INFO, _model, _windows
+    from torch.utils.data import DataLoader
+
+    from tfa_lightning.lit.policy import LitPolicy
+    from tfa_lightning.report.tables import load_results
+    from tfa_lightning.rollout.callback import RolloutCallback
+
+    class ExpertInEpochOne(RolloutCallback):
+        """The rollouts run the scripted expert in epoch 1 and a random policy in epochs 0 and 2: success
+        that surely differs between epochs (the tiny policy being trained never succeeds)."""
+
+        def policy_spec(self, pl_module):
+            return {"kind": "expert"} if pl_module.current_epoch == 1 else {"kind": "random"}
+
+    commands = [c.sentence for c in commands_for_task("push")[:2]]
+    rollout = ExpertInEpochOne(every_n_epochs=1, episodes_per_command=1, commands=commands, sim=SIM, workers=1,
+                               n_videos=0, out_dir=str(tmp_path / "rollouts"))
+    best = ModelCheckpoint(dirpath=tmp_path / "ckpt", filename="best-epoch{epoch:03d}", auto_insert_metric_name=False,
+                           monitor="rollout/success", mode="max", save_top_k=1, every_n_epochs=1,
+                           save_on_train_epoch_end=True)  # as conf/callbacks/default.yaml
+    module = LitPolicy(_model("just_encoder"), DATA_INFO)
+    trainer = pl.Trainer(accelerator="cpu", max_epochs=3, limit_train_batches=1, logger=False,
+                         callbacks=[rollout, best], enable_progress_bar=False, enable_model_summary=False)
+    trainer.fit(module, DataLoader(_windows(2), batch_size=2))
+    success = [load_results(tmp_path / "rollouts" / f"epoch_{e:03d}" / "results.json")["protocols"]["benign"]
+               ["aggregate"]["overall"]["rate"] for e in range(3)]
+    assert success[0] == success[2] == 0.0 and success[1] > 0, success
+    ckpt = torch.load(best.best_model_path, map_location="cpu", weights_only=True)
+    assert ckpt["epoch"] == 1 and best.best_model_path.endswith("best-epoch001.ckpt")
+    assert float(best.best_model_score) == success[1]
+    final = module.state_dict()
+    assert any(not torch.equal(v, final[k]) for k, v in ckpt["state_dict"].items())  # not the last epoch's weights

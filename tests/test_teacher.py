@@ -256,11 +256,11 @@ def test_mask_cache_is_built_once_reused_and_invalidated_when_the_teacher_change
 
 
 def test_per_object_report_covers_the_validation_targets(trained, push_dataset):
-    from tfa_lightning.data.datasets import val_episodes
     from tfa_lightning.report.attention import per_object
 
     ckpt, *_ = trained
     result = per_object(ckpt, push_dataset, subsample=1)
-    assert set(result) == {e.command.object for e in val_episodes(push_dataset, images=False)}
+    val = read_manifest(push_dataset)["split"]["val"]
+    assert set(result) == {read_episode(push_dataset / n, images=False).command.object for n in val}
     for m in result.values():
         assert 0 <= m["attention_on_target"] <= 1 and 0 <= m["word_retrieval"] <= 1

@@ -107,3 +107,38 @@ def test_debug_fast_runs_one_batch_through_everything(push_dataset, data_root, t
     run_train(["debug=fast", "model=wo_tfa"], tmp_path, data_root)
     summary = json.loads((tmp_path / "outputs" / "push-wo_tfa-tiny-seed0" / "summary.json").read_text())
     assert summary["epochs"] == 1 and "evaluation" not in summary  # fast_dev_run: no rollouts, no final eval
+
+
+# README's train.py commands (and the experiment rules) as configs: composed, not run.
+COMMANDS = [[], ["model=teacher"], ["model=just_encoder"], ["model=vae"], ["model=wo_tfa"], ["model=tfa_blind"],
+            ["model=teacher", "model.absent_weight=0", "model.entropy_weight=0", "name=push-teacher-paper-loss"],
+            ["ckpt_path=last"], ["debug=fast"], ["trainer=gpu", "scale=paper", "model=wo_tfa"],
+            ["scale=paper", "experiment=paper"], ["scale=cpu", "experiment=paper"], ["scale=tiny", "experiment=cpu"]]
+
+
+@pytest.mark.parametrize("overrides", COMMANDS, ids=lambda o: " ".join(o) or "default")
+def test_configs_compose_with_the_method_settings_from_the_experiment(overrides):
+    from conftest import compose_train
+    from omegaconf import OmegaConf
+
+    cfg = compose_train([*overrides, "data_root=/nowhere"])
+    choices = dict(a.split("=") for a in overrides if a.split("=")[0] in ("scale", "experiment"))
+    scale = choices.get("scale", "tiny" if "debug=fast" in overrides else "cpu")
+    assert cfg.scale.name == scale and cfg.experiment.name == choices.get("experiment", scale)
+    model, exp = OmegaConf.to_container(cfg.model, resolve=True), OmegaConf.to_container(cfg.experiment, resolve=True)
+    teacher = OmegaConf.to_container(cfg.teacher, resolve=True)
+    for t in [teacher] + ([model] if model["name"] == "teacher" else []):
+        assert not {"use_generator", "optim", "loss_weights", "res_blocks", "blind"} & set(t)  # no policy keys
+    if model["name"] != "teacher":
+        policy = exp["policy"]
+        assert (model["optim"]["lr"], model["optim"]["scheduler"], model["loss_weights"]["gd"]) == (
+            policy["lr"], policy["scheduler"], policy["gd_weight"])
+        assert (model["visual_frames"], model["res_blocks"]) == (policy["visual_frames"], policy["res_blocks"])
+        assert model["image_size"] == cfg.scale.image_size and model["blind"] is model["name"].endswith("_blind")
+    assert (cfg.data.target_offset, cfg.data.window_stride) == (exp["data"]["target_offset"],
+                                                                 exp["data"]["window_stride"])
+
+
+def test_no_setting_is_read_through_a_hidden_default():
+    """Every value a run uses is stated in a config file: no ${oc.select:...,default} in conf/."""
+    assert not [str(p) for p in (REPO / "conf").rglob("*.yaml") if "oc.select" in p.read_text()]

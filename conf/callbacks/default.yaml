@@ -3,7 +3,7 @@
 rollout:
   _target_: tfa_lightning.rollout.callback.RolloutCallback
   every_n_epochs: ${scale.rollout_every}
-  episodes_per_command: ${oc.select:scale.rollout_episodes,4}  # per command of the task, on validation seeds (core.seeds)
+  episodes_per_command: ${scale.rollout_episodes}  # per command of the task, on validation seeds (core.seeds)
   task: ${task.name}
   commands: ${task.commands}
   sim: ${sim}

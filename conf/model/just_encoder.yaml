@@ -3,7 +3,6 @@ defaults:
   - _policy_base
   - _self_
 name: just_encoder
-needs_teacher: false
 use_generator: false
 use_discriminator: false
 use_masks: false

@@ -1,5 +1,7 @@
 # The task-focused attention teacher (paper Sec. 3.1, supplementary table; REFERENCE.md).
 # python train.py model=teacher task=push
+# Built by train.py as hydra.utils.instantiate(_target_, model=<this config>, data_info=<the dataset's>).
+_target_: tfa_lightning.lit.teacher.LitTeacher
 name: teacher
 backbone: regions        # regions: a small CNN on each of grid x grid regions, trained from scratch
                          # vgg19: the paper's VGG19 conv5_4 features (k = 14 x 14, d_phi = 512), frozen

@@ -3,6 +3,5 @@ defaults:
   - _policy_base
   - _self_
 name: tfa
-needs_teacher: true
 teacher:
   ckpt: null   # a teacher checkpoint; null: train.py trains one first on the same data

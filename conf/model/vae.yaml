@@ -3,7 +3,6 @@ defaults:
   - _policy_base
   - _self_
 name: vae
-needs_teacher: true
 use_discriminator: false
 teacher:
   ckpt: null   # a teacher checkpoint; null: train.py trains one first on the same data

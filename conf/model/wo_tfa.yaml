@@ -3,5 +3,4 @@ defaults:
   - _policy_base
   - _self_
 name: wo_tfa
-needs_teacher: false
 use_masks: false

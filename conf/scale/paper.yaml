@@ -1,4 +1,5 @@
-# The authors' sizes (REFERENCE.md): for GPUs.
+# The authors' sizes (REFERENCE.md): for GPUs. Sizes and counts only; the method's settings
+# are conf/experiment/paper.yaml (chosen with this scale by default).
 name: paper
 image_size: 128
 episodes_per_command: 150
@@ -13,5 +14,4 @@ policy_epochs: 200
 teacher_epochs: 30
 eval_episodes: 50
 rollout_every: 10
-target_offset: 1
-window_stride: null
+rollout_episodes: 4

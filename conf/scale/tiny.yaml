@@ -1,4 +1,5 @@
-# For tests and smoke runs: minutes on a laptop, results meaningless.
+# For tests and smoke runs: minutes on a laptop, results meaningless. Sizes and counts only;
+# the method's settings are conf/experiment/tiny.yaml (chosen with this scale by default).
 name: tiny
 image_size: 32
 episodes_per_command: 2
@@ -13,5 +14,4 @@ policy_epochs: 1
 teacher_epochs: 1
 eval_episodes: 1
 rollout_every: 1
-target_offset: 2
-window_stride: null
+rollout_episodes: 1

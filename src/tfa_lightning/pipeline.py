@@ -27,11 +27,8 @@ from omegaconf import DictConfig, OmegaConf
 from tfa_lightning.core.checkpoints import read_checkpoint
 from tfa_lightning.core.commands import Command, commands_for_task, parse_command
 from tfa_lightning.core.files import atomic_path, digest, json_bytes, write_json_atomic, write_text_atomic
-from tfa_lightning.lit.datamodule import EpisodeDataModule
 from tfa_lightning.lit.loggers import ContinuingCSVLogger
 from tfa_lightning.lit.mask_cache import build_mask_cache
-from tfa_lightning.lit.policy import LitPolicy
-from tfa_lightning.lit.teacher import LitTeacher
 from tfa_lightning.report import tables
 from tfa_lightning.rollout.collect import collect_dataset
 from tfa_lightning.rollout.protocol import overall_rate, run_protocols
@@ -119,20 +116,20 @@ def ensure_teacher(cfg: DictConfig, root: Path) -> Path:
     return fit_teacher(cfg, cfg.teacher, root, path)
 
 
+def build_module(model: Any, data_info: dict) -> L.LightningModule:
+    """The LightningModule a model config names (its ``_target_``: LitPolicy, LitTeacher), given the
+    whole config as ``model`` (what checkpoints save) and the dataset's ``data_info``."""
+    model = plain(model)
+    return instantiate({"_target_": model["_target_"]}, model=model, data_info=data_info,
+                       _recursive_=False, _convert_="all")
+
+
 def fit_teacher(cfg: DictConfig, tcfg: DictConfig, root: Path, path: Path, loggers: list | None = None) -> Path:
     """Train the attention teacher on the frames of ``root`` and save it atomically at ``path``."""
-    dm = EpisodeDataModule(
-        root,
-        mode="frames",
-        batch_size=int(tcfg.get("batch_size", cfg.data.batch_size)),
-        num_workers=int(cfg.data.num_workers),
-        pin_memory=bool(cfg.data.pin_memory),
-        in_memory=bool(cfg.data.in_memory),
-        window=int(cfg.data.window),
-        subsample=int(tcfg.get("frame_subsample", 1)),
-    )
+    dm = instantiate(cfg.data, root=str(root), mode="frames", batch_size=int(tcfg.batch_size),
+                     subsample=int(tcfg.frame_subsample))
     dm.setup("fit")
-    module = LitTeacher(model=plain(tcfg), data_info=dm.data_info)
+    module = build_module(tcfg, dm.data_info)
     work = path.parent
     work.mkdir(parents=True, exist_ok=True)
     if loggers is None:
@@ -235,7 +232,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
                     "longer, resume with a larger trainer.max_epochs=N; to evaluate it again, python eval.py ckpt=...",
                     out_dir, resume.epoch + 1, int(cfg.trainer.max_epochs), out_dir / "summary.json")
         return json.loads((out_dir / "summary.json").read_text())
-    if cfg.model.get("needs_teacher"):
+    if cfg.model.get("use_masks"):
         given_teacher(cfg)  # a missing or wrong teacher file fails here, before any work
     L.seed_everything(int(cfg.seed), workers=True)
     root = ensure_dataset(cfg)
@@ -250,31 +247,19 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         return summary
 
     mask_dir = None
-    if cfg.model.get("needs_teacher"):
+    if cfg.model.get("use_masks"):
         teacher = ensure_teacher(cfg, root)
         mask_dir = build_mask_cache(teacher, root)
         summary.update(teacher_ckpt=str(teacher), mask_dir=str(mask_dir))
     # The policy starts from the same random state whether this run trained the shared teacher or found it.
     L.seed_everything(int(cfg.seed), workers=True)
 
-    dm = EpisodeDataModule(
-        root,
-        mode="windows",
-        batch_size=int(cfg.data.batch_size),
-        window=int(cfg.data.window),
-        subsample=int(cfg.data.subsample),
-        num_workers=int(cfg.data.num_workers),
-        pin_memory=bool(cfg.data.pin_memory),
-        in_memory=bool(cfg.data.in_memory),
-        mask_dir=mask_dir,
-        commands=[c.sentence for c in commands],
-        target_offset=int(cfg.data.target_offset),
-        window_stride=cfg.data.window_stride,
-    )
+    dm = instantiate(cfg.data, root=str(root), mode="windows", commands=[c.sentence for c in commands],
+                     mask_dir=None if mask_dir is None else str(mask_dir))
     dm.setup("fit")
     # eval.py reads the task and the training seed (tables merge over it) from the checkpoint
     model_cfg = dict(plain(cfg.model), task=cfg.task.name, training_seed=int(cfg.seed))
-    module = LitPolicy(model=model_cfg, data_info=dm.data_info)
+    module = build_module(model_cfg, dm.data_info)
     trainer: L.Trainer = instantiate(cfg.trainer, logger=instantiate_loggers(cfg, out_dir, resume) or False,
                                      callbacks=instantiate_callbacks(cfg))
     trainer.fit(module, datamodule=dm, ckpt_path=None if resume is None else str(resume.path))

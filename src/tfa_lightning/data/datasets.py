@@ -7,9 +7,10 @@ returns, so nothing is decoded twice in an epoch), unless ``in_memory``.
 
 Windows (policy): ``window`` steps taken every ``subsample``-th recorded step.
 Per subsample offset the windows tile the episode and the last one is aligned
-with its end, so every frame is seen once per epoch per offset; ``first`` marks
-the window that starts at step 0. ``targets[t]`` is the action taken at frame
-t (the next joint angles), ``states[t]`` the joints measured at frame t.
+with its end, so every frame is seen once per epoch per offset (``window_stride`` <
+``window``: overlapping training windows). ``targets[t]`` is the action sent
+``target_offset - 1`` steps after frame t (1: the action taken at frame t, the next
+joint angles), ``states[t]`` the joints measured at frame t.
 Frames (teacher): every ``subsample``-th frame of every episode.
 """
 
@@ -17,7 +18,6 @@ from __future__ import annotations
 
 import re
 from collections import OrderedDict
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +25,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from tfa_lightning.core.commands import Command, absent_target, parse_command, scene_object
+from tfa_lightning.core.commands import Command, absent_target, scene_object
 from tfa_lightning.core.images import uint8_to_unit
 from tfa_lightning.data.episode import Episode, EpisodeError, read_episode, read_png
 from tfa_lightning.data.manifest import MANIFEST, ManifestError, read_manifest
@@ -52,32 +52,6 @@ def open_manifest(root: Path, hint: str) -> dict[str, Any]:
         return read_manifest(root)
     except ManifestError as e:
         raise ManifestError(f"{e}\n  {hint}") from None
-
-
-def episode_paths(root: Path | str, split: str = "val", commands: list[str] | None = None) -> list[Path]:
-    """Episode folders of ``split`` ("train", "val" or "all") as the manifest lists them."""
-    root = Path(root)
-    manifest = open_manifest(root, collect_command(root))
-    if split not in ("train", "val", "all"):
-        raise ValueError(f"split={split!r}: use train, val or all")
-    names = manifest["split"]["train"] + manifest["split"]["val"] if split == "all" else manifest["split"][split]
-    paths = [root / n for n in sorted(names)]
-    if commands is not None:
-        wanted = {parse_command(c).sentence for c in commands}
-        paths = [p for p in paths if read_episode(p, images=False).meta["command"] in wanted]
-    return paths
-
-
-def iter_episodes(root: Path | str, split: str = "val", images: bool = True,
-                  commands: list[str] | None = None) -> Iterator[Episode]:
-    """Read (and validate) the episodes of a split one at a time."""
-    for path in episode_paths(root, split, commands):
-        yield read_episode(path, images=images)
-
-
-def val_episodes(root: Path | str, images: bool = True) -> Iterator[Episode]:
-    """The validation episodes (teacher metrics, figures)."""
-    return iter_episodes(root, "val", images)
 
 
 class EpisodeStore:
@@ -219,8 +193,7 @@ class WindowDataset(Dataset):
         frames = uint8_to_unit(np.stack([self.store.frame(i, int(t)) for t in steps]))
         sample = {"frames": torch.from_numpy(frames), **_command_keys(self.store.commands[i]),
                   "states": torch.from_numpy((e.states[steps] - self.mean) / self.std),
-                  "targets": torch.from_numpy((e.actions[self.target_steps(steps, e.length)] - self.mean) / self.std),
-                  "first": torch.tensor(start == 0)}
+                  "targets": torch.from_numpy((e.actions[self.target_steps(steps, e.length)] - self.mean) / self.std)}
         if self.store.mask_dir is not None:
             mask = self.store.mask(i, steps).astype(np.float32) * (1 / 255)
             sample["masks"] = torch.from_numpy(frames * mask[:, None])

@@ -2,23 +2,25 @@
 
 One module for the four policies of Table 1; config switches turn parts off
 (never copies): ``use_generator`` (off = Just Encoder), ``use_discriminator``
-(off = Traditional VAE), ``use_masks`` (off = w/o TFA), ``use_prior``.
+(off = Traditional VAE), ``use_masks`` (off = w/o TFA), ``use_prior``; and
+``blind`` (issue 9's learned floor: E and G get a constant instead of the command).
 
-Manual optimisation, per batch of windows:
+Manual optimisation, per batch of windows (x: frames, m: the teacher's masked
+frames, (x', m') = G(z), z ~ E(x, I_c); the paper's X = (x, m), X' = (x', m')):
 
 1. E and G run once (z by reparameterisation; the graph is kept for step 3).
-2. D step: L_D = L_real + L_fake + L_noise on (x, m) with D's full and masked
-   heads; fakes are detached, so only D gets gradients.
-3. E + G + motor step: L_G = L_GD + L_rec + L_prior + L_motor (+ L_fea), D
-   frozen (no weight gradients) but differentiable w.r.t. its input.
+2. D step: L_D = L_real + L_fake + L_noise (eqs. 7-9) on D's full head (x, x')
+   and, with masks, its masked head (m, m'); fakes are detached, so only D gets gradients.
+3. E + G + motor step: L_G = L_GD + L_rec + L_prior + L_motor (+ L_fea) (eqs. 10-14),
+   D frozen (no weight gradients) but differentiable w.r.t. its input.
 
-Reusing step 1's forward for step 3 is exact: the D step changes only D's
-weights. ``trainer.global_step`` counts two optimizer steps per batch here, so
-``batches_seen`` (saved in checkpoints) counts batches for budgets.
+Each equation is computed in one place, marked with its number in the paper. Reusing
+step 1's forward for step 3 is exact: the D step changes only D's weights.
+``trainer.global_step`` counts two optimizer steps per batch here, so ``batches_seen``
+(saved in checkpoints) counts batches for budgets.
 
-Also :class:`PolicyAgent`, the trained network behind the rollout interface
-``reset(command)`` / ``act(frame)``, and ``agent_spec`` / ``agent_from_spec``
-to rebuild it in a rollout worker process.
+The rollout side (``tfa_lightning.rollout.agent.PolicyAgent``) puts a trained module
+behind ``reset(command)`` / ``act(frame)``.
 """
 
 from __future__ import annotations
@@ -41,7 +43,7 @@ from tfa_lightning.models.motor import MotorNetwork
 MODEL_KEYS = (
     "name", "use_generator", "use_discriminator", "use_masks", "use_prior", "use_state", "image_size", "width",
     "z_dim", "lstm_hidden", "mdn_components", "norm", "generator_command", "z_dropout", "mdn_sigma_min",
-    "loss_weights", "kl_per_pixel", "optim", "epochs", "sample_actions", "res_blocks", "visual_frames",
+    "loss_weights", "kl_per_pixel", "optim", "epochs", "sample_actions", "res_blocks", "visual_frames", "blind",
 )  # fmt: skip
 LOSS_WEIGHTS = ("real", "fake", "noise", "gd", "rec", "prior", "motor", "fea")
 DATA_INFO_KEYS = ("vocab_size", "n_objects", "n_colours", "image_size", "joint_stats")
@@ -69,8 +71,11 @@ def _check(model: dict[str, Any], data_info: dict[str, Any]) -> None:
     name = model["name"]
     if (model["use_discriminator"] or model["use_masks"]) and not model["use_generator"]:
         raise ValueError(f"model {name}: use_discriminator/use_masks need use_generator=true (D and m' judge G)")
-    if model["use_masks"] and not model.get("needs_teacher", True):
-        raise ValueError(f"model {name}: use_masks=true needs the teacher's masks; set needs_teacher=true")
+    if model["blind"] and not str(name).endswith("_blind"):
+        raise ValueError(
+            f"model {name}: blind=true needs a name ending in _blind (model={name}_blind, or model.name={name}_blind), "
+            "so that results tables never mix a command-blind policy with the one that reads the command"
+        )
     if model["image_size"] != data_info["image_size"]:
         raise ValueError(
             f"model.image_size={model['image_size']} but the dataset's frames are {data_info['image_size']}: "
@@ -106,6 +111,7 @@ class LitPolicy(pl.LightningModule):
     def __init__(self, model: Mapping[str, Any], data_info: Mapping[str, Any]) -> None:
         super().__init__()
         model, data_info = _plain(model, "model"), _plain(data_info, "data_info")
+        model.setdefault("blind", False)  # checkpoints from before the switch read the command
         _check(model, data_info)
         self.save_hyperparameters({"model": model, "data_info": data_info})
         self.automatic_optimization = False
@@ -113,6 +119,7 @@ class LitPolicy(pl.LightningModule):
         self.weights = {k: float(v) for k, v in model["loss_weights"].items()}
         self.n_objects, self.n_colours = int(data_info["n_objects"]), int(data_info["n_colours"])
         self.image_size = int(model["image_size"])
+        self.blind = bool(model["blind"])
         size, width, vocab, norm = self.image_size, model["width"], int(data_info["vocab_size"]), model["norm"]
         res = int(model["res_blocks"])
         self.encoder = Encoder(size, width, model["z_dim"], vocab, norm, stochastic=model["use_prior"], res_blocks=res)
@@ -137,16 +144,22 @@ class LitPolicy(pl.LightningModule):
 
     # ---- pieces shared by training_step and the plain-PyTorch benchmark loop ----
 
+    def command_input(self, bow: torch.Tensor) -> torch.Tensor:
+        """I_c as E and G see it: the command's bag of words [N, V], or for a blind policy the
+        empty bag of words (a constant: no command reaches the networks)."""
+        return torch.zeros_like(bow) if self.blind else bow
+
     def inputs(self, batch: Mapping[str, torch.Tensor]) -> dict[str, Any]:
         """Flatten a batch of windows [B, T, ...] into frames [B*T, ...] with per-frame command tags.
 
         E and the motor see every frame; G and D (L_rec, L_D, L_GD, L_fea) see ``vis``: all frames,
         or ``visual_frames`` random frames per window, an unbiased and much cheaper estimate of
-        those per-frame losses.
+        those per-frame losses. ``bow`` is the networks' input I_c (:meth:`command_input`);
+        ``object`` and ``colour``, D's classes, are always the command's.
         """
         frames = batch["frames"]
         b, t = frames.shape[:2]
-        x, bow = frames.flatten(0, 1), batch["bow"].repeat_interleave(t, 0)
+        x, bow = frames.flatten(0, 1), self.command_input(batch["bow"]).repeat_interleave(t, 0)
         vis: dict[str, Any] = {
             "x": x, "bow": bow, "object": batch["object"].repeat_interleave(t),
             "colour": batch["colour"].repeat_interleave(t), "index": None,
@@ -169,68 +182,77 @@ class LitPolicy(pl.LightningModule):
         }  # fmt: skip
 
     def visual_forward(self, inp: dict[str, Any]) -> dict[str, torch.Tensor | None]:
-        """E(x, I_c) -> z on every frame; G(z) -> (x', m') on the visual frames, and G(z ~ N(0, I))
-        for L_noise (no grad) when D is used."""
+        """E(x, I_c) -> z on every frame (eq. 6); G(z) -> (x', m') on the visual frames, and
+        G(z ~ N(0, I)) for L_noise (no grad) when D is used."""
         mu, logvar = self.encoder(inp["x"], inp["bow"])
         z = reparameterize(mu, logvar) if logvar is not None and self.training else mu
         fwd: dict[str, torch.Tensor | None] = {"mu": mu, "logvar": logvar, "z": z}
         if self.generator is not None:
             vis = inp["vis"]
             z_vis = z if vis["index"] is None else z[vis["index"]]
-            fwd["x_fake"], fwd["m_fake"] = self.generator(z_vis, vis["bow"])
+            fwd["x_prime"], fwd["m_prime"] = self.generator(z_vis, vis["bow"])
             if self.discriminator is not None:
                 with torch.no_grad(), _frozen_running_stats(self.generator):
                     fwd["x_noise"], fwd["m_noise"] = self.generator(torch.randn_like(z_vis), vis["bow"])
         return fwd
 
+    def _heads(self, inp: dict[str, Any], fwd: dict[str, Any], *keys: str) -> list[tuple]:
+        """D's heads with what each judges: ("full", x, fwd["x_<key>"]...) and, with the masked
+        branch, ("masked", m, fwd["m_<key>"]...): the paper's X = (x, m) and X' = (x', m')."""
+        vis = inp["vis"]
+        heads = [("full", vis["x"], *(fwd[f"x_{k}"] for k in keys))]
+        if self.cfg["use_masks"]:
+            heads.append(("masked", vis["m"], *(fwd[f"m_{k}"] for k in keys)))
+        return heads
+
     def discriminator_losses(self, inp: dict[str, Any], fwd: dict[str, Any]) -> dict[str, torch.Tensor]:
-        """L_real, L_fake, L_noise (paper eqs.) over the full and, with masks, the masked head."""
+        """L_real, L_fake, L_noise (eqs. 7-9), each summed over D's heads; ``d`` = L_D, their weighted sum."""
         d, vis = self.discriminator, inp["vis"]
         obj, col = vis["object"], vis["colour"]
         fake_obj, fake_col = torch.full_like(obj, self.n_objects), torch.full_like(col, self.n_colours)
-        pairs = [("full", vis["x"], fwd["x_fake"], fwd["x_noise"])]
-        if self.cfg["use_masks"]:
-            pairs.append(("masked", vis["m"], fwd["m_fake"], fwd["m_noise"]))
         losses = {"real": 0.0, "fake": 0.0, "noise": 0.0}
-        for kind, real, fake, noise in pairs:
+        for kind, real, prime, noise in self._heads(inp, fwd, "prime", "noise"):
+            # eq. 7, L_real: D names the command's object s and colour c in the real X
             losses["real"] = losses["real"] + _class_loss(d(real, kind), obj, col)
-            losses["fake"] = losses["fake"] + _class_loss(d(fake.detach(), kind), fake_obj, fake_col)
+            # eq. 8, L_fake: X' = G(z ~ E(x, I_c)) is the fake class |s|+1, |c|+1
+            losses["fake"] = losses["fake"] + _class_loss(d(prime.detach(), kind), fake_obj, fake_col)
+            # eq. 9, L_noise: G(z ~ N(0, I)) is the fake class too
             losses["noise"] = losses["noise"] + _class_loss(d(noise, kind), fake_obj, fake_col)
         losses["d"] = sum(self.weights[k] * losses[k] for k in ("real", "fake", "noise"))
         return losses
 
     def generator_losses(self, inp: dict[str, Any], fwd: dict[str, Any]) -> dict[str, torch.Tensor]:
-        """L_motor, and as switched on: L_prior, L_rec, L_GD, L_fea; ``g`` is their weighted sum."""
+        """L_motor, and as switched on: L_prior, L_rec, L_GD, L_fea; ``g`` = L_G, their weighted sum."""
         b, t = inp["B"], inp["T"]
         params, _ = self.motor(fwd["z"].view(b, t, -1), joint_state=inp["states"])
+        # eq. 14, L_motor: -log sum_i alpha_i N(J; mu_i, sigma_i) of the expert's joint targets J
         losses = {"motor": params.nll(inp["targets"]).mean()}
         if fwd["logvar"] is not None:
+            # eq. 12, L_prior: KL(E(x, I_c) || N(0, I)) in closed form (per pixel with kl_per_pixel)
             mu, logvar = fwd["mu"], fwd["logvar"]
             kl = (-0.5 * (1 + logvar - mu.pow(2) - logvar.exp())).sum(-1).mean()
             losses["prior"] = kl / inp["x"][0].numel() if self.cfg["kl_per_pixel"] else kl
         if self.generator is not None:
-            losses["rec"] = F.mse_loss(fwd["x_fake"], inp["vis"]["x"])
-            if self.cfg["use_masks"]:
-                losses["rec"] = losses["rec"] + F.mse_loss(fwd["m_fake"], inp["vis"]["m"])
+            # eq. 13, L_rec: ||x' - x||^2 + ||m' - m||^2 (per pixel; the m term with the masked branch)
+            losses["rec"] = sum(F.mse_loss(prime, real) for _, real, prime in self._heads(inp, fwd, "prime"))
         if self.discriminator is not None:
             losses.update(self._adversarial(inp, fwd))
         losses["g"] = sum(self.weights[k] * v for k, v in losses.items())
         return losses
 
     def _adversarial(self, inp: dict[str, Any], fwd: dict[str, Any]) -> dict[str, torch.Tensor]:
-        """L_GD (G's fakes classified as the command's object and colour) and L_fea, through a frozen D."""
+        """L_GD and L_fea (eqs. 10-11) through a frozen D, each summed over D's heads."""
         d, vis = self.discriminator, inp["vis"]
-        pairs = [("full", vis["x"], fwd["x_fake"])]
-        if self.cfg["use_masks"]:
-            pairs.append(("masked", vis["m"], fwd["m_fake"]))
         use_fea = self.weights["fea"] > 0
         losses = {"gd": 0.0, **({"fea": 0.0} if use_fea else {})}
         d.requires_grad_(False)  # gradients flow to x', m' but no D weight gradients are computed
         try:
-            for kind, real, fake in pairs:
-                out = d(fake, kind)
+            for kind, real, prime in self._heads(inp, fwd, "prime"):
+                out = d(prime, kind)
+                # eq. 10, L_GD: D names the command's object s and colour c in G's X'
                 losses["gd"] = losses["gd"] + _class_loss(out, vis["object"], vis["colour"])
                 if use_fea:
+                    # eq. 11, L_fea: ||f_D(x) - f_D(x')||^2 (+ the same for m, m'), per feature
                     with torch.no_grad():
                         target = d(real, kind).features
                     losses["fea"] = losses["fea"] + F.mse_loss(out.features, target)
@@ -302,7 +324,7 @@ class LitPolicy(pl.LightningModule):
         """Motor NLL and the action MSE (denormalised, rad; gripper in [0, 1]) of the mode, z = mu."""
         frames = batch["frames"]
         b, t = frames.shape[:2]
-        mu, _ = self.encoder(frames.flatten(0, 1), batch["bow"].repeat_interleave(t, 0))
+        mu, _ = self.encoder(frames.flatten(0, 1), self.command_input(batch["bow"]).repeat_interleave(t, 0))
         states = batch["states"] if self.cfg["use_state"] else None
         params, _ = self.motor(mu.view(b, t, -1), joint_state=states)
         nll = params.nll(batch["targets"]).mean()
@@ -319,7 +341,8 @@ class LitPolicy(pl.LightningModule):
 
     @torch.no_grad()
     def reconstruct(self, frames: torch.Tensor, bow: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """(x', m') = G(mu(E(x, I_c))) in eval mode, for frames [N, 3, H, W] in [-1, 1] and bow [N, V].
+        """(x', m') = G(mu(E(x, I_c))) in eval mode, for frames [N, 3, H, W] in [-1, 1] and the
+        command's bow [N, V] (a blind policy replaces it, :meth:`command_input`).
 
         m' is None without the masked branch; the module's train/eval mode is restored afterwards.
         """
@@ -327,6 +350,7 @@ class LitPolicy(pl.LightningModule):
             raise ValueError(f"model {self.cfg['name']} has no generator (use_generator=false): nothing to reconstruct")
         was_training = self.training
         self.eval()
+        bow = self.command_input(bow)
         try:
             mu, _ = self.encoder(frames, bow)
             return self.generator(mu, bow)

@@ -71,14 +71,14 @@ def gorilla_figure(result, path: str | Path, n_columns: int = 8) -> Path:
             f"episode seed {result.seed} was run without frames or reconstructions; "
             "evaluate it with keep_reconstructions >= 1 and a policy that has a generator"
         )
-    x_rec, m_rec = result.reconstructions
+    x_prime, m_prime = result.reconstructions
     fired = [d["step"] for d in result.disturbances]
     steps = pick_steps(len(result.frames), n_columns, min(fired) if fired else None)
     in_view = [bool(result.segs is not None and (result.segs[t] == DISTURBANCE_LABEL).any()) for t in steps]
     kinds = ", ".join(sorted({d["kind"] for d in result.disturbances})) or "none fired"
-    rows = {"input x": result.frames[steps], "x'": x_rec[steps]}
-    if m_rec is not None:
-        rows["m'"] = m_rec[steps]
+    rows = {"x": result.frames[steps], "x'": x_prime[steps]}
+    if m_prime is not None:
+        rows["m'"] = m_prime[steps]
     return image_rows(
         rows,
         path,

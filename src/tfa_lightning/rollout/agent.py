@@ -31,7 +31,9 @@ class PolicyAgent:
     joint angles (rad) and gripper opening. With ``keep_reconstructions`` the
     last (x', m') is kept as uint8 images in ``last_reconstruction`` (m' is
     None for models without the masked branch). With ``use_state`` models,
-    ``act`` needs ``state=`` (the measured joints, ``info["state"]``).
+    ``act`` needs ``state=`` (the measured joints, ``info["state"]``). A blind
+    policy (``model.blind``) gets a constant instead of the command
+    (``LitPolicy.command_input``): its actions do not depend on ``reset``'s command.
     """
 
     def __init__(self, module: LitPolicy, sample: bool | None = None, keep_reconstructions: bool = False) -> None:
@@ -50,7 +52,7 @@ class PolicyAgent:
         self.state = None
         self.history = []
         self.last_reconstruction = None
-        self.bow = torch.from_numpy(command.bag_of_words()).to(self.device)[None]
+        self.bow = self.module.command_input(torch.from_numpy(command.bag_of_words()).to(self.device)[None])
 
     @torch.no_grad()
     def act(self, frame: np.ndarray, state: np.ndarray | None = None) -> np.ndarray:
@@ -81,8 +83,8 @@ class PolicyAgent:
         if self.keep_reconstructions:
             if m.generator is None:
                 raise ValueError(f"model {m.cfg['name']} has no generator: it cannot keep reconstructions")
-            x_rec, m_rec = m.generator(mu, self.bow)
-            self.last_reconstruction = (unit_to_uint8(x_rec[0]), None if m_rec is None else unit_to_uint8(m_rec[0]))
+            x_prime, m_prime = m.generator(mu, self.bow)
+            self.last_reconstruction = (unit_to_uint8(x_prime[0]), None if m_prime is None else unit_to_uint8(m_prime[0]))
         return m.denormalise(action)[0].cpu().numpy().astype(np.float32)
 
 

@@ -16,11 +16,10 @@ from pathlib import Path
 from typing import Any
 
 import lightning.pytorch as L
-import numpy as np
-import torch
 from lightning.pytorch.loggers import WandbLogger
 from lightning.pytorch.utilities.seed import isolate_rng
 
+from tfa_lightning.core.images import unit_to_uint8
 from tfa_lightning.core.video import write_video
 from tfa_lightning.report import tables
 from tfa_lightning.report.gorilla import image_rows
@@ -52,7 +51,6 @@ class RolloutCallback(L.Callback):
         self.disturbance = dict(disturbance) if disturbance else None
         self.workers, self.n_videos, self.start_seed = workers, n_videos, start_seed
         self.out_dir = Path(out_dir) if out_dir else None
-        self.last: dict[str, float] | None = None
         self._evaluated_step = -1
 
     # ------------------------------------------------------------ hooks
@@ -82,12 +80,16 @@ class RolloutCallback(L.Callback):
             with isolate_rng():
                 metrics = self._evaluate(trainer, pl_module)
         metrics = trainer.strategy.broadcast(metrics, src=0)
-        self.last, self._evaluated_step = metrics, trainer.global_step
+        self._evaluated_step = trainer.global_step
         return metrics
+
+    def policy_spec(self, pl_module: L.LightningModule) -> dict[str, Any]:
+        """The policy the rollouts run (``rollout.policies`` spec): a copy of the live module."""
+        return {"kind": "agent_spec", "spec": agent_spec(pl_module)}
 
     def _evaluate(self, trainer: L.Trainer, pl_module: L.LightningModule) -> dict[str, float]:
         results = evaluate(
-            {"kind": "agent_spec", "spec": agent_spec(pl_module)},
+            self.policy_spec(pl_module),
             self.commands,
             self.episodes_per_command,
             start_seed=self.start_seed,
@@ -128,14 +130,14 @@ class RolloutCallback(L.Callback):
         was_training = pl_module.training
         pl_module.eval()
         try:
-            x_rec, m_rec = reconstruct(frames, bow)
+            x_prime, m_prime = reconstruct(frames, bow)
         except ValueError:  # a model without a generator (Just Encoder): nothing to draw
             return None
         finally:
             pl_module.train(was_training)
-        rows = {"x": _to_uint8(frames), "x'": _to_uint8(x_rec)}
-        if "masks" in batch and m_rec is not None:
-            rows.update({"m": _to_uint8(batch["masks"][0]), "m'": _to_uint8(m_rec)})
+        rows = {"x": unit_to_uint8(frames), "x'": unit_to_uint8(x_prime)}
+        if "masks" in batch and m_prime is not None:
+            rows.update({"m": unit_to_uint8(batch["masks"][0]), "m'": unit_to_uint8(m_prime)})
         return image_rows(rows, path, column_titles=[f"t={t}" for t in range(len(frames))])
 
     def _to_wandb(self, trainer: L.Trainer, videos: list[Path], grid: Path | None) -> None:
@@ -154,9 +156,3 @@ def rollout_metrics(agg: dict[str, Any]) -> dict[str, float]:
     metrics.update({f"rollout/{c['name']}": float(c["rate"]) for c in agg["commands"].values()})
     return metrics
 
-
-def _to_uint8(images: torch.Tensor) -> np.ndarray:
-    """[N, 3, H, W] in [-1, 1] -> [N, H, W, 3] uint8."""
-    x = images.detach().float().cpu()
-    x = ((x.clamp(-1, 1) + 1) * 127.5).round().to(torch.uint8)
-    return x.permute(0, 2, 3, 1).numpy()

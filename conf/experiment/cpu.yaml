@@ -1,0 +1,16 @@
+# The method's settings of the cpu experiment: the paper's method, tuned for scale=cpu's
+# sizes and budget (docs/STATUS.md). Every key is read by the four policies only
+# (conf/model/_policy_base.yaml, and conf/data/default.yaml for their training windows);
+# the teacher reads none. train.yaml picks the experiment named like the scale
+# (experiment: ${scale}); experiment=paper at scale=cpu runs the paper's settings at cpu sizes.
+name: cpu
+policy:
+  lr: 3.0e-4              # Adam, E/G/motor and D: fewer updates fit the CPU budget than the authors' 1e-4 assumes
+  scheduler: cosine       # decay to 0 over the policy epochs: the last epochs settle instead of jumping
+  gd_weight: 0.1          # L_GD weight: D wins early at this size; the saturated L_GD (~30) then gives E
+                          # more gradient than L_motor (50 : 40); at 0.1 the motor term leads (docs/STATUS.md)
+  visual_frames: 2        # frames per window that G and D see (E and the motor see all)
+  res_blocks: 0           # residual blocks after each deep stage of E and D (the paper's nets have 1)
+data:
+  target_offset: 5        # learn the expert's joint target 0.5 s ahead: next-step targets let the policy stall
+  window_stride: 4        # overlapping training windows (4x the windows of tiling)

@@ -1,0 +1,13 @@
+# The paper's method settings (REFERENCE.md): the authors' optimiser, loss weights and nets.
+# Read by the four policies only (conf/model/_policy_base.yaml, conf/data/default.yaml);
+# picked by default at scale=paper (train.yaml: experiment: ${scale}).
+name: paper
+policy:
+  lr: 1.0e-4              # Adam, E/G/motor and D
+  scheduler: none         # constant learning rate
+  gd_weight: 1.0          # L_G = L_GD + L_rec + L_prior + L_motor, as written
+  visual_frames: null     # G and D see every frame of a window
+  res_blocks: 1           # residual blocks after each deep stage of E and D
+data:
+  target_offset: 1        # the next joint angles (the paper's target)
+  window_stride: null     # training windows tile the episodes

@@ -1,0 +1,12 @@
+# For tests and smoke runs at scale=tiny (picked with it by default): the paper's settings,
+# except targets 2 steps on, so every test run goes through a target offset other than 1.
+name: tiny
+policy:
+  lr: 1.0e-4
+  scheduler: none
+  gd_weight: 1.0
+  visual_frames: null
+  res_blocks: 1
+data:
+  target_offset: 2
+  window_stride: null
