@@ -14,7 +14,7 @@ seed, so it succeeds in about 1 / len(candidates) of the scenes.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pybullet as p
@@ -22,6 +22,10 @@ import pybullet as p
 from tfa_lightning.core.commands import Command
 from tfa_lightning.sim.robot import HOME_JOINTS
 from tfa_lightning.sim.world import TABLE_Z, SceneObject, TabletopWorld
+
+# The most a joint target moves in one 0.1 s step (rad) at the peak of a segment's speed profile:
+# targets near the base need large joint motions for short paths (the wrist turns, the arm folds).
+MAX_JOINT_STEP = 0.15
 
 
 @dataclass
@@ -113,6 +117,20 @@ class ScriptedExpert:
         self._k = 0
         self._pos0, self._yaw0, self._grip0 = self._pos.copy(), self._yaw, self._grip
         self._q0 = self._last[:7].copy()
+        if self._seg < len(self._plan):  # slow a segment down until its joints move smoothly
+            seg = self._plan[self._seg]
+            if seg.end is None:
+                path = np.stack([self._q0, HOME_JOINTS])
+            else:  # the joints along the task-space path (IK is far from linear near the base)
+                path = np.stack([self._q0] + [self.world.robot.ik(
+                    self._pos0 + (seg.end - self._pos0) * s,
+                    p.getQuaternionFromEuler([np.pi, 0.0, self._yaw0 + (seg.yaw - self._yaw0) * s]))
+                    for s in np.linspace(0, 1, 9)[1:]])
+            rate = np.abs(np.diff(path, axis=0)).max() * (len(path) - 1)  # max |dq/ds| over the path
+            # the cosine profile's peak step is pi/2 times its mean step
+            need = int(np.ceil(np.pi / 2 * rate / MAX_JOINT_STEP))
+            if need > seg.steps:
+                self._plan[self._seg] = replace(seg, steps=need)
 
     def _steps(self, a, b, speed_scale: float = 1.0, minimum: int = 4) -> int:
         v = self._rng.uniform(*self.speed) * speed_scale
@@ -145,7 +163,10 @@ class ScriptedExpert:
         pos = w.position(t.uid)
         right = w.right
         z = TABLE_Z + 0.017 + self._rng.uniform(0, 0.004)
-        yaw = np.pi / 2  # closed fingers side by side across the push direction: a wide pusher
+        # The hand's wide axis (21 cm, its bottom 3.5 cm above the fingertips) along the push: across
+        # it the hand is 7 cm wide, so it passes a 6 cm box beside the path that a hand turned
+        # across the path (yaw pi/2) would sweep along; the front finger pushes.
+        yaw = 0.0
         start = pos - right * (t.spec.radius + 0.04) + self._j() * [1, 1, 0]
         start[2] = z
         above = start + [0, 0, 0.08 + self._rng.uniform(0, 0.03)]
