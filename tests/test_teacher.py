@@ -140,9 +140,9 @@ def trained(push_dataset, tmp_path_factory):
     dm = EpisodeDataModule(push_dataset, mode="frames", batch_size=16, subsample=1)
     dm.setup()
     module = LitTeacher(MODEL, dm.data_info)
-    trainer = L.Trainer(max_epochs=12, accelerator="cpu", logger=L.loggers.CSVLogger(str(work), name="csv"),
+    trainer = L.Trainer(max_epochs=16, accelerator="cpu", logger=L.loggers.CSVLogger(str(work), name="csv"),
                         enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False,
-                        default_root_dir=str(work), num_sanity_val_steps=0, check_val_every_n_epoch=12)
+                        default_root_dir=str(work), num_sanity_val_steps=0, check_val_every_n_epoch=16)
     before = _val_metrics(trainer, module, dm)
     trainer.fit(module, datamodule=dm)
     after = {k: float(v) for k, v in trainer.callback_metrics.items()}
