@@ -94,6 +94,22 @@ def test_slide_takes_a_pushed_target_off_the_pushers_path_mid_push(seed):
 
 
 @pytest.mark.slow
+def test_a_physical_strike_with_no_clear_spot_waits_for_one():
+    """A crowded strip can leave no spot off the path: nothing changes, and it strikes at the next step."""
+    env = TabletopEnv(sim={"image_size": 16}, disturbance={"kinds": ["slide"], "steps": [10, 10]})
+    d = env.disturbances
+    find = d._free_spot
+    d._free_spot = lambda world, propose: None if world.steps == 10 else find(world, propose)  # no room at step 10
+    expert = ScriptedExpert(env)
+    obs, info = env.reset(seed=2, options={"command": PUSH})
+    expert.reset(PUSH)
+    for _ in range(14):
+        obs, _, _, _, info = env.step(expert.act(obs))
+    assert [e["step"] for e in info["disturbances"]] == [11]
+    env.close()
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["hands", "gorilla", "occlude"])
 def test_visual_ghosts_are_seen_but_never_touch_the_physics(kind):
     clean = _run([], PUSH, 5)

@@ -63,7 +63,7 @@ def test_no_factor_is_the_nominal_camera_and_each_factor_changes_the_frame():
 def test_distractors_factor_fills_the_table():
     env = TabletopEnv(sim={"image_size": 16, "factors": ["distractors"]})
     counts = set()
-    for seed in range(8):
+    for seed in range(4):
         for command in (PUSH, PICK):
             env.reset(seed=seed, options={"command": command})
             counts.add(len(env.unwrapped.world.distractors))

@@ -230,7 +230,10 @@ class Disturbances:
             well = going_well(world, self._rest)
             if self.trigger == "state" and not well:
                 continue
-            event = {"kind": kind, "step": int(step), "going_well": well, **getattr(self, f"_fire_{kind}")(world)}
+            effect = getattr(self, f"_fire_{kind}")(world)
+            if effect is None:  # no clear spot for the target now: try again at the next step
+                continue
+            event = {"kind": kind, "step": int(step), "going_well": well, **effect}
             self._fires[kind] += 1
             self._armed[kind] = False
             self._due[kind] = step + event.get("duration", 0) + int(self._rng.integers(self.gap[0], self.gap[1] + 1))
@@ -271,10 +274,10 @@ class Disturbances:
     def _place(self, world: TabletopWorld, xy) -> None:
         world.move_target(xy, float(self._rng.uniform(-np.pi, np.pi)))
 
-    def _fire_shift(self, world: TabletopWorld) -> dict[str, Any]:
+    # A physical fire returns None when it finds no clear spot: nothing is changed, and it tries again
+    # at the next step (an episode it never finds room in counts as not disturbed).
+    def _fire_shift(self, world: TabletopWorld) -> dict[str, Any] | None:
         start = world.position(world.target.uid)[:2]
-        held = world.held(world.target.uid)  # a step trigger may find it in the gripper
-        world.release_grasp()
 
         def propose():
             a = self._rng.uniform(-np.pi, np.pi)
@@ -282,24 +285,26 @@ class Disturbances:
 
         xy = self._free_spot(world, propose)
         if xy is None:
-            raise RuntimeError(f"no free table spot near the {world.target.name} (seed {world.seed})")
+            return None
+        held = world.held(world.target.uid)  # a step trigger may find it in the gripper
+        world.release_grasp()
         self._place(world, xy)
         return {"distance": float(np.linalg.norm(xy - start)), "held": bool(held)}
 
-    def _fire_take(self, world: TabletopWorld) -> dict[str, Any]:
-        world.release_grasp()
+    def _fire_take(self, world: TabletopWorld) -> dict[str, Any] | None:
         xy = self._free_spot(world, lambda: [self._rng.uniform(*PICK_AREA[0]), self._rng.uniform(*PICK_AREA[1])])
         if xy is None:
-            raise RuntimeError(f"no free table spot for the {world.target.name} (seed {world.seed})")
+            return None
+        world.release_grasp()
         self._place(world, xy)
         return {"to": [float(xy[0]), float(xy[1])]}
 
-    def _fire_slide(self, world: TabletopWorld) -> dict[str, Any]:
+    def _fire_slide(self, world: TabletopWorld) -> dict[str, Any] | None:
         """Off the pusher's path: ``aside`` (across the push by the target's radius + 4.5 cm or more, within
         2 cm of where it was along it) or ``back_aside`` (the same across, and ``slide_range`` back against the
         push: straight back would land it in the hand, which is right behind it mid-push); the other if the
-        first finds no clear spot, and anywhere as far away and not ahead if neither does (rivals can fill
-        the strip).
+        first finds no clear spot; if neither does (rivals can fill the strip), ``elsewhere`` as far away
+        and not ahead, or, in a crowded corner, ``away``: anywhere on the table, not ahead, off the path.
         ``along``: how far it moved along the push (negative: progress lost)."""
         start = world.position(world.target.uid)[:2]
         along = np.asarray(world.right[:2], dtype=np.float64)
@@ -316,14 +321,21 @@ class Disturbances:
             d = self._rng.uniform(off_path, off_path + 0.06)
             return start + d * (np.cos(a) * along + np.sin(a) * across)
 
-        proposals = {"aside": off((-0.02, 0.02)), "back_aside": off((lo, hi)), "elsewhere": elsewhere}
+        def away():  # a crowded corner: anywhere on the table, not ahead, off the path
+            for _ in range(100):
+                xy = np.array([self._rng.uniform(*AREA[0]), self._rng.uniform(*AREA[1])])
+                if (xy - start) @ along <= 0.02 and np.linalg.norm(xy - start) >= off_path:
+                    break
+            return xy
+
+        proposals = {"aside": off((-0.02, 0.02)), "back_aside": off((lo, hi)), "elsewhere": elsewhere, "away": away}
         order = ["aside", "back_aside"] if self._rng.random() < 0.5 else ["back_aside", "aside"]
-        for mode in [*order, "elsewhere"]:
+        for mode in [*order, "elsewhere", "away"]:
             xy = self._free_spot(world, proposals[mode])
             if xy is not None:
                 break
         else:
-            raise RuntimeError(f"no free table spot to slide the {world.target.name} to (seed {world.seed})")
+            return None
         self._place(world, xy)
         moved = xy - start
         return {"direction": mode, "along": float(moved @ along), "distance": float(np.linalg.norm(moved))}
