@@ -49,7 +49,6 @@ from tfa_lightning.core.seeds import RANGES, check_range, range_of
 FORMAT_VERSION = 2  # 2: strict success beside lenient_success, and the seed range (issue 9)
 FAILURE_PHASES = ("never_reached", "not_done", "not_home", "wrong_object")
 RESULT_FILES = ("results.json", "results.md", "results.csv")
-BASELINES = ("expert", "blind_expert", "random")  # the ceiling and the floors, last in a merged table
 # (sim.world.WRONG_MOVE is 5 cm: tests/test_tables.py checks; importing sim here would load PyBullet,
 # which prints to stdout, into a command whose stdout is the table)
 SUCCESS_NOTE = (
@@ -442,13 +441,7 @@ def merge_seeds(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         merged.append({"method": method, "condition": condition, "cells": cells, "failures": failures,
                        "not_fired": sum(r["not_fired"] for r in reps), "seed_range": reps[0]["seed_range"],
                        "seeds": len(reps), "replicates": reps, "disturbed": reps[0]["disturbed"]})
-    # Like Table 1: per condition the trained methods (as found), then the ceiling and the floors.
-    def order(row: dict[str, Any]) -> tuple:
-        baseline = all(r["training_seed"] is None and r["ckpt"] is None for r in row["replicates"])
-        rank = BASELINES.index(row["method"]) if row["method"] in BASELINES else len(BASELINES)
-        return row["condition"] != "benign", row["condition"], baseline, rank if baseline else 0
-
-    return sorted(merged, key=order)
+    return merged
 
 
 # ---------------------------------------------------------------- paired comparison
