@@ -63,11 +63,17 @@ def test_main_job_trains_teacher_policy_and_evaluates(push_dataset, data_root, t
 
 @pytest.mark.slow
 def test_multirun_sweep_shares_one_teacher(push_dataset, data_root, tmp_path):
-    run_train(["-m", "model=vae,tfa", *TINY, "final_eval.enabled=false", "hydra.sweep.dir=sweep"], tmp_path, data_root)
+    # Training seeds share the dataset and the teacher; each checkpoint records its seed for the tables.
+    run_train(["-m", "model=vae,tfa", "seed=0,1", *TINY, "final_eval.enabled=false", "hydra.sweep.dir=sweep"],
+              tmp_path, data_root)
     summaries = [json.loads(p.read_text()) for p in (tmp_path / "sweep").glob("*/summary.json")]
-    assert sorted(s["model"] for s in summaries) == ["tfa", "vae"]
-    assert len({s["teacher_ckpt"] for s in summaries}) == 1
+    assert sorted(s["model"] for s in summaries) == ["tfa", "tfa", "vae", "vae"]
+    assert len({s["teacher_ckpt"] for s in summaries if s["model"] == "tfa"}) == 1
+    assert len({s["data"] for s in summaries}) == 1
     assert all(Path(s["best_ckpt"]).is_file() for s in summaries)
+    seeds = [torch.load(s["best_ckpt"], weights_only=True)["hyper_parameters"]["model"]["training_seed"]
+             for s in summaries]
+    assert sorted(seeds) == [0, 0, 1, 1]
 
 
 @pytest.mark.slow
