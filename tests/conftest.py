@@ -32,16 +32,17 @@ def data_root(tmp_path_factory) -> Path:
     return tmp_path_factory.mktemp("data")
 
 
-def _collect(data_root: Path, task: str) -> Path:
+def _collect(data_root: Path, task: str, episodes_per_command: int | None = None) -> Path:
     from omegaconf import OmegaConf
 
     from tfa_lightning.rollout.collect import collect_dataset
 
     cfg = compose_train([f"task={task}", "scale=tiny", f"data_root={data_root}"])
     sim = OmegaConf.to_container(cfg.sim, resolve=True)
-    out = data_root / f"{task}_tiny"
-    collect_dataset(out=out, task=task, episodes_per_command=int(cfg.data.episodes_per_command),
-                    seed=int(cfg.data.collect_seed), workers=1, sim=sim, progress=False)
+    n = int(episodes_per_command or cfg.data.episodes_per_command)
+    out = data_root / (f"{task}_tiny" if episodes_per_command is None else f"{task}_tiny_{n}")
+    collect_dataset(out=out, task=task, episodes_per_command=n, seed=int(cfg.data.collect_seed),
+                    workers=1, sim=sim, progress=False)
     return out
 
 
@@ -49,3 +50,10 @@ def _collect(data_root: Path, task: str) -> Path:
 def push_dataset(data_root) -> Path:
     """2 expert demonstrations of each push command at 32 x 32 (scale=tiny), as train.py would make them."""
     return _collect(data_root, "push")
+
+
+@pytest.fixture(scope="session")
+def push_dataset_4(data_root) -> Path:
+    """4 demonstrations of each push command at 32 x 32: the least from which the teacher generalises
+    to unseen scenes (with 2, one training scene per command, it memorises the scene instead)."""
+    return _collect(data_root, "push", episodes_per_command=4)

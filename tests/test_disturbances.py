@@ -73,14 +73,14 @@ def test_take_removes_the_target_from_the_gripper():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [2, 5])  # a back_aside slide, and one that finds only the fallback spot
+@pytest.mark.parametrize("seed", [3, 5])  # a back_aside slide, and one that finds only the fallback spot
 def test_slide_takes_a_pushed_target_off_the_pushers_path_mid_push(seed):
     clean = _run([], PUSH, seed)
     log = _run(["slide"], PUSH, seed, trigger="state")
     [event] = log["events"]
     k = event["step"]
     assert event["kind"] == "slide" and event["going_well"]
-    assert event["direction"] == ("back_aside" if seed == 2 else "elsewhere")
+    assert event["direction"] == ("back_aside" if seed == 3 else "elsewhere")
     # Row k: after step k, where the slide put it (log) and where it would have been (clean).
     assert np.array_equal(log["state"][: k + 1], clean["state"][: k + 1])  # nothing changed before it struck
     progress = clean["target"][k, 1] - clean["target"][0, 1]  # the camera's right is world +y
@@ -96,17 +96,20 @@ def test_slide_takes_a_pushed_target_off_the_pushers_path_mid_push(seed):
 @pytest.mark.slow
 def test_a_physical_strike_with_no_clear_spot_waits_for_one():
     """A crowded strip can leave no spot off the path: nothing changes, and it strikes at the next step."""
-    env = TabletopEnv(sim={"image_size": 16}, disturbance={"kinds": ["slide"], "steps": [10, 10]})
-    d = env.disturbances
-    find = d._free_spot
-    d._free_spot = lambda world, propose: None if world.steps == 10 else find(world, propose)  # no room at step 10
-    expert = ScriptedExpert(env)
-    obs, info = env.reset(seed=2, options={"command": PUSH})
-    expert.reset(PUSH)
-    for _ in range(14):
-        obs, _, _, _, info = env.step(expert.act(obs))
-    assert [e["step"] for e in info["disturbances"]] == [11]
-    env.close()
+    def first_strike(crowded_until: int):
+        env = TabletopEnv(sim={"image_size": 16}, disturbance={"kinds": ["slide"], "steps": [10, 10]})
+        find = env.disturbances._free_spot
+        env.disturbances._free_spot = lambda world, propose: None if world.steps <= crowded_until else find(world, propose)
+        expert = ScriptedExpert(env)
+        obs, info = env.reset(seed=2, options={"command": PUSH})
+        expert.reset(PUSH)
+        while not info["disturbances"] and info["step"] < 40:
+            obs, _, _, _, info = env.step(expert.act(obs))
+        env.close()
+        return info["disturbances"][0]["step"]
+
+    k = first_strike(0)  # the step it strikes with room (10, or later if the scene itself is crowded)
+    assert k >= 10 and first_strike(k) > k
 
 
 @pytest.mark.slow

@@ -133,11 +133,11 @@ def _val_metrics(trainer: L.Trainer, module: LitTeacher, dm: EpisodeDataModule) 
 
 
 @pytest.fixture(scope="module")
-def trained(push_dataset, tmp_path_factory):
-    """A teacher trained briefly on the tiny real push dataset: (checkpoint, metrics before, after, run folder)."""
+def trained(push_dataset_4, tmp_path_factory):
+    """A teacher trained briefly on a small real push dataset: (checkpoint, metrics before, after, run folder)."""
     torch.manual_seed(0)
     work = tmp_path_factory.mktemp("teacher")
-    dm = EpisodeDataModule(push_dataset, mode="frames", batch_size=16, subsample=1)
+    dm = EpisodeDataModule(push_dataset_4, mode="frames", batch_size=16, subsample=1)
     dm.setup()
     module = LitTeacher(MODEL, dm.data_info)
     trainer = L.Trainer(max_epochs=16, accelerator="cpu", logger=L.loggers.CSVLogger(str(work), name="csv"),
@@ -155,10 +155,10 @@ def trained(push_dataset, tmp_path_factory):
 @pytest.mark.slow
 def test_training_on_real_episodes_lowers_the_loss_and_attends_to_the_target(trained):
     _, before, after, on_train, work = trained
-    # One training episode per command at 32 x 32: the words are learned (train frames), and the
+    # A few training episodes per command at 32 x 32: the words are learned (train frames), and the
     # attention, never told where the target is, lands on it in unseen validation episodes.
     assert on_train["val/loss"] < 0.2 * before["val/loss"] and on_train["val/word_retrieval"] > 0.9
-    assert after["val/loss"] < before["val/loss"]
+    assert after["val/loss"] < before["val/loss"] and after["val/word_retrieval"] > 0.5  # chance: 1 / 4
     uniform = after["val/attention_uniform"]
     assert 0 < uniform < 0.2
     assert after["val/attention_on_target"] > 3 * uniform

@@ -45,7 +45,7 @@ import pybullet as p
 from scipy.spatial.transform import Rotation
 
 from tfa_lightning.core.commands import TASKS
-from tfa_lightning.sim.world import AREA, MIN_PINCH_OPENING, PICK_AREA, TABLE_Z, TabletopWorld
+from tfa_lightning.sim.world import AREA, MIN_PINCH_OPENING, PICK_AREA, TABLE_Z, TabletopWorld, placement_clear
 
 KINDS = ("shift", "take", "slide", "hands", "gorilla", "occlude")
 PHYSICAL = ("shift", "take", "slide")
@@ -259,15 +259,20 @@ class Disturbances:
     # ------------------------------------------------------------ physical
     def _free_spot(self, world: TabletopWorld, propose) -> np.ndarray | None:
         """A spot ``propose()`` gives (x, y) on the table, clear of the other objects and of the hand
-        (the target must not land in it); None if 300 proposals find none."""
+        (the target must not land in it); None if 300 proposals find none. Push: also with the scene
+        rule's clear path from there (``world.placement_clear``), so the task stays possible strictly."""
         others = [(world.position(d.uid), d.spec.radius) for d in world.distractors]
         hand = world.finger_positions() + [world.ee_position()]
         r = world.target.spec.radius
+        poses = {j + 1: (o[0], o[1], 0.0) for j, (o, _) in enumerate(others)}
+        radii = [r] + [ro for _, ro in others]
+        push = world.command.task == "push"
         for _ in range(300):
             xy = np.asarray(propose(), dtype=np.float64)
             inside = AREA[0][0] <= xy[0] <= AREA[0][1] and AREA[1][0] <= xy[1] <= AREA[1][1]
             clear = all(np.linalg.norm(xy - o[:2]) > r + ro + 0.02 for o, ro in others)
-            if inside and clear and all(np.linalg.norm(xy - f[:2]) > r + 0.025 for f in hand):
+            path = not push or placement_clear(poses, radii, 1, 0, float(xy[0]), float(xy[1]))
+            if inside and clear and path and all(np.linalg.norm(xy - f[:2]) > r + 0.025 for f in hand):
                 return xy
         return None
 

@@ -26,6 +26,7 @@ from tfa_lightning.sim.world import TABLE_Z, SceneObject, TabletopWorld
 # The most a joint target moves in one 0.1 s step (rad) at the peak of a segment's speed profile:
 # targets near the base need large joint motions for short paths (the wrist turns, the arm folds).
 MAX_JOINT_STEP = 0.15
+JOINT_STEP_LIMIT = 0.18  # and a hard limit where IK takes a steeper branch than its samples showed
 
 
 @dataclass
@@ -36,6 +37,7 @@ class Segment:
     yaw: float
     grip: float  # gripper opening at the end (linear from the previous one)
     steps: int
+    track: bool = False  # push: stay behind the object's centre as it drifts across the path
 
 
 def _smooth(s: float) -> float:
@@ -84,8 +86,13 @@ class ScriptedExpert:
             q = self._q0 + (HOME_JOINTS - self._q0) * s
         else:
             pos = self._pos0 + (seg.end - self._pos0) * s
+            if seg.track:  # a turned box slides sideways off a straight push: steer after it
+                across = np.array([-self.world.right[1], self.world.right[0], 0.0])
+                pos = pos + across * ((self.world.position(self.goal.uid) - pos) @ across)
+            self._cmd_pos = pos
             yaw = self._yaw0 + (seg.yaw - self._yaw0) * s
             q = self.world.robot.ik(pos, p.getQuaternionFromEuler([np.pi, 0.0, yaw]))
+        q = self._last[:7] + np.clip(q - self._last[:7], -JOINT_STEP_LIMIT, JOINT_STEP_LIMIT)
         self._last = np.append(q, grip)
         return self._last.astype(np.float32)
 
@@ -110,8 +117,8 @@ class ScriptedExpert:
         """Start the next segment from where the previous one ended."""
         if 0 <= self._seg < len(self._plan):
             prev = self._plan[self._seg]
-            if prev.end is not None:
-                self._pos, self._yaw = prev.end, prev.yaw
+            if prev.end is not None:  # a tracked segment ends where it steered to
+                self._pos, self._yaw = (self._cmd_pos if prev.track else prev.end), prev.yaw
             self._grip = prev.grip
         self._seg += 1
         self._k = 0
@@ -177,7 +184,7 @@ class ScriptedExpert:
         return [
             Segment(above, yaw, 0.0, self._steps(home_ee, above)),
             Segment(start, yaw, 0.0, self._steps(above, start, 0.5)),
-            Segment(end, yaw, 0.0, self._steps(start, end, 0.55)),
+            Segment(end, yaw, 0.0, self._steps(start, end, 0.55), track=True),
             Segment(lift, yaw, 0.0, self._steps(end, lift, 0.6)),
             Segment(None, 0.0, 0.0, self._steps(lift, home_ee, 0.8, minimum=8)),
         ]

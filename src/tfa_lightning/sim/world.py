@@ -40,11 +40,11 @@ TABLE_CENTER = (0.35, 0.0)
 TABLE_HALF = (0.7, 0.7)  # the robot stands on it too: no floor in view
 HAND_LINK = 8
 # Where objects may stand (x, y ranges in m): inside the camera's view and the arm's reach.
-AREA = ((0.30, 0.68), (-0.23, 0.23))  # pick scenes: every object, the target among them
+AREA = ((0.34, 0.68), (-0.23, 0.23))  # pick scenes: every object (nearer the base, grasps squeeze flat ones out)
 PICK_AREA = ((0.40, 0.58), (-0.12, 0.12))  # where the "take" disturbance puts a pick target back
 # Push scenes: the target and its rivals start in the left strip (deep enough for three paths
 # side by side); everything else stands right of it, off every path.
-PUSH_STRIP = ((0.32, 0.66), (-0.20, -0.12))
+PUSH_STRIP = ((0.34, 0.66), (-0.20, -0.12))
 PUSH_REST = ((0.28, 0.68), (-0.04, 0.28))
 PUSH_CLEAR_BEHIND = 0.09  # room left of a push object for the gripper
 PUSH_CLEAR_AHEAD = 0.30  # room right of a push object for its path
@@ -378,7 +378,7 @@ def place_objects(command: Command, keys: list[tuple[str, str]], n_strip: int,
             (x0, x1), (y0, y1) = (PUSH_STRIP if i < n_strip else PUSH_REST) if push else AREA
             for _ in range(300):
                 x, y = rng.uniform(x0, x1), rng.uniform(y0, y1)
-                if _clear(poses, radii, n_strip, i, x, y):
+                if placement_clear(poses, radii, n_strip, i, x, y):
                     poses[i] = (x, y, rng.uniform(-np.pi, np.pi))
                     break
             else:
@@ -389,7 +389,7 @@ def place_objects(command: Command, keys: list[tuple[str, str]], n_strip: int,
                        "use fewer distractors (sim.n_distractors)")
 
 
-def _clear(poses, radii, n_strip: int, i: int, x: float, y: float) -> bool:
+def placement_clear(poses, radii, n_strip: int, i: int, x: float, y: float) -> bool:
     """Object ``i`` at (x, y) keeps its gap to every placed object and stays off every strip object's path."""
     for j, (px, py, _) in poses.items():
         if np.hypot(x - px, y - py) < radii[i] + radii[j] + OBJECT_GAP:
