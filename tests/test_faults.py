@@ -12,6 +12,7 @@ from conftest import REPO, compose_train
 from omegaconf import OmegaConf
 
 from tfa_lightning.core.checkpoints import CheckpointError, MissingCheckpoint, read_checkpoint
+from tfa_lightning.core.commands import COMMANDS, VOCAB, commands_for_task
 from tfa_lightning.core.files import write_json_atomic
 from tfa_lightning.core.pool import WorkerPool
 from tfa_lightning.data.manifest import MANIFEST, build_manifest
@@ -84,6 +85,30 @@ def test_each_command_names_its_own_option(ckpts):
             resolve_resume(compose_train([*overrides, "data_root=/nowhere"]), run)  # train.py ckpt_path=...
     resume = resolve_resume(compose_train(["model=tfa", "scale=cpu", "ckpt_path=last", "data_root=/nowhere"]), run)
     assert resume.path == ckpts["policy"] and not resume.finished
+
+
+def test_a_teacher_for_other_data_is_refused_before_any_work_naming_both(tmp_path):
+    def teacher(name: str, **info) -> Path:
+        hp = {"model": {"name": "teacher"}, "data_info": {"vocab_size": len(VOCAB), "image_size": 64, **info}}
+        torch.save({"state_dict": {}, "hyper_parameters": hp}, tmp_path / name)
+        return tmp_path / name
+
+    def check(path: Path, *overrides: str) -> Path | None:
+        return given_teacher(compose_train(["model=tfa", f"model.teacher.ckpt={path}", "data_root=/nowhere",
+                                            *overrides]))
+
+    push = sorted(c.sentence for c in commands_for_task("push"))
+    assert check(teacher("push.ckpt", commands=push), "task=push") == tmp_path / "push.ckpt"
+    assert check(teacher("all.ckpt", commands=sorted(c.sentence for c in COMMANDS)), "task=pick")  # one for all
+    with pytest.raises(ValueError, match=r"push.ckpt: the teacher was never trained on \['pick up the black "
+                                         r"dumbbell'.*this run \(task=pick\) uses. Give a teacher of task=pick"):
+        check(tmp_path / "push.ckpt", "task=pick")
+    with pytest.raises(ValueError, match=r"small.ckpt: a teacher for image size 32, but this run \(task=push, "
+                                         r"scale=cpu\) has image size 64"):
+        check(teacher("small.ckpt", image_size=32, commands=push))
+    with pytest.raises(ValueError, match=f"words.ckpt: a teacher for vocabulary size 7, but .* has vocabulary size "
+                                         f"{len(VOCAB)}"):
+        check(teacher("words.ckpt", vocab_size=7, commands=push))
 
 
 def test_resume_messages_name_a_way_out_that_works(tmp_path):

@@ -120,7 +120,13 @@ def test_each_model_trains_and_its_losses_fall(name):
         assert end < start, f"{name}: loss_{term} did not fall ({start:.3f} -> {end:.3f})"
     assert int(module.batches_seen) == len(hist) == 24
     assert module.trainer.global_step == 24 * (2 if cfg["use_discriminator"] else 1)  # why we count ourselves
-    assert np.isfinite(float(module.trainer.callback_metrics["val/action_mse"]))
+    metrics = module.trainer.callback_metrics
+    assert np.isfinite(float(metrics["val/action_mse"]))
+    # G's reconstructions are measured on validation windows (issue 13), the masked branch's with it
+    logged = {k for k in metrics if k.startswith(("val/x_", "val/m_"))}
+    assert logged == ({"val/x_psnr", "val/x_psnr_mean_frame"} if cfg["use_generator"] else set()) | (
+        {"val/m_centroid_px", "val/m_centroid_px_mean"} if cfg["use_generator"] and cfg["use_masks"] else set())
+    assert all(np.isfinite(float(metrics[k])) for k in logged)
 
 
 def _batch(n: int = 4, seed: int = 0) -> dict[str, torch.Tensor]:

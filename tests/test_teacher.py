@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import torch
 
-from tfa_lightning.core.commands import COMMANDS, CONTENT_INDEX, VOCAB, parse_command
+from tfa_lightning.core.commands import COMMANDS, CONTENT_INDEX, VOCAB, commands_for_task, parse_command
 from tfa_lightning.data.episode import read_episode
 from tfa_lightning.data.manifest import read_manifest
 from tfa_lightning.lit.datamodule import EpisodeDataModule
@@ -200,6 +200,8 @@ def test_checkpoint_loads_safely_and_gives_the_same_attention(trained, push_data
     teacher = load_teacher(ckpt)
     raw = torch.load(str(ckpt), map_location="cpu", weights_only=True)
     assert raw["hyper_parameters"]["model"]["grid"] == MODEL["grid"]
+    # what a policy run checks a given teacher against (pipeline.given_teacher)
+    assert raw["hyper_parameters"]["data_info"]["commands"] == sorted(c.sentence for c in commands_for_task("push"))
     assert not teacher.training
     frame, tokens = _inputs(2, 32)
     mask = teacher.mask(frame, tokens)

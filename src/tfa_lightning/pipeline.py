@@ -25,7 +25,7 @@ from lightning.pytorch.loggers import WandbLogger
 from omegaconf import DictConfig, OmegaConf
 
 from tfa_lightning.core.checkpoints import read_checkpoint
-from tfa_lightning.core.commands import Command, commands_for_task, parse_command
+from tfa_lightning.core.commands import VOCAB, Command, commands_for_task, parse_command
 from tfa_lightning.core.files import atomic_path, digest, json_bytes, write_json_atomic, write_text_atomic
 from tfa_lightning.lit.loggers import ContinuingCSVLogger
 from tfa_lightning.lit.mask_cache import build_mask_cache
@@ -96,7 +96,20 @@ def given_teacher(cfg: DictConfig) -> Path | None:
             f"(python train.py model=teacher task={cfg.task.name} makes one), or leave it null "
             "to let train.py train one on this dataset."
         )
-    read_checkpoint(path, "teacher", flag="model.teacher.ckpt")
+    info = read_checkpoint(path, "teacher", flag="model.teacher.ckpt")["hyper_parameters"]["data_info"]
+    wanted = {"vocabulary size": (len(VOCAB), info.get("vocab_size")),
+              "image size": (int(cfg.scale.image_size), info.get("image_size"))}
+    for what, (run, teacher) in wanted.items():
+        if teacher is not None and int(teacher) != run:
+            raise ValueError(f"model.teacher.ckpt={given}: a teacher for {what} {teacher}, but this run "
+                             f"(task={cfg.task.name}, scale={cfg.scale.name}) has {what} {run}. Give a teacher "
+                             "trained on this run's data, or leave model.teacher.ckpt null to train one.")
+    unseen = sorted({c.sentence for c in task_commands(cfg)} - set(info.get("commands") or []))
+    if info.get("commands") is not None and unseen:  # older teachers did not record their commands
+        raise ValueError(f"model.teacher.ckpt={given}: the teacher was never trained on {unseen} "
+                         f"(it knows {len(info['commands'])} commands: {info['commands']}), which this run "
+                         f"(task={cfg.task.name}) uses. Give a teacher of task={cfg.task.name} or task=all, "
+                         "or leave model.teacher.ckpt null to train one.")
     return path
 
 

@@ -94,7 +94,8 @@ class EpisodeDataModule(L.LightningDataModule):
                                  f"the longest has {longest}): use a shorter data.window or data.subsample")
         self._info = {"vocab_size": len(VOCAB), "n_objects": len(OBJECT_CLASSES), "n_colours": len(COLOUR_CLASSES),
                       "image_size": int(train.image_size[0]), "target_offset": self.target_offset,
-                      "joint_stats": {"mean": [float(v) for v in mean], "std": [float(v) for v in std]}}
+                      "joint_stats": {"mean": [float(v) for v in mean], "std": [float(v) for v in std]},
+                      "commands": sorted({c.sentence for c in train.commands})}  # what a teacher trained on
 
     @property
     def data_info(self) -> dict[str, Any]:

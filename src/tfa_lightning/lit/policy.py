@@ -39,6 +39,7 @@ from tfa_lightning.models.discriminator import Discriminator, DiscriminatorOutpu
 from tfa_lightning.models.encoder import Encoder, reparameterize
 from tfa_lightning.models.generator import Generator
 from tfa_lightning.models.motor import MotorNetwork
+from tfa_lightning.models.reconstruction_metrics import reconstruction_metrics
 
 MODEL_KEYS = (
     "name", "use_generator", "use_discriminator", "use_masks", "use_prior", "use_state", "image_size", "width",
@@ -321,15 +322,24 @@ class LitPolicy(pl.LightningModule):
             s.step()
 
     def validation_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> None:
-        """Motor NLL and the action MSE (denormalised, rad; gripper in [0, 1]) of the mode, z = mu."""
+        """Motor NLL and the action MSE (denormalised, rad; gripper in [0, 1]) of the mode, z = mu; with
+        G, how well it rebuilds each window's last frame (``models.reconstruction_metrics``: x' PSNR and
+        m' centroid distance, each beside its baseline; medians per batch, averaged over batches)."""
         frames = batch["frames"]
         b, t = frames.shape[:2]
-        mu, _ = self.encoder(frames.flatten(0, 1), self.command_input(batch["bow"]).repeat_interleave(t, 0))
+        bow = self.command_input(batch["bow"]).repeat_interleave(t, 0)
+        mu, _ = self.encoder(frames.flatten(0, 1), bow)
         states = batch["states"] if self.cfg["use_state"] else None
         params, _ = self.motor(mu.view(b, t, -1), joint_state=states)
         nll = params.nll(batch["targets"]).mean()
         mse = (self.denormalise(params.mode()) - self.denormalise(batch["targets"])).pow(2).mean()
         self.log_dict({"val/motor_nll": nll, "val/action_mse": mse}, prog_bar=True, batch_size=b)
+        if self.generator is not None:
+            last = torch.arange(b, device=frames.device) * t + t - 1
+            x_prime, m_prime = self.generator(mu[last], bow[last])
+            m = batch["masks"].flatten(0, 1)[last] if self.cfg["use_masks"] else None
+            rec = reconstruction_metrics(frames.flatten(0, 1)[last], x_prime, m, m_prime)
+            self.log_dict({f"val/{k}": v for k, v in rec.items()}, batch_size=b)
 
     # ---- helpers for figures and the agent ----
 
