@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import math
 
+import pytest
 import torch
 
 from tfa_lightning.models.reconstruction_metrics import psnr, reconstruction_metrics, weighted_centroid
+from tfa_lightning.report.reconstruction import markdown, run_metrics
 
 
 def _blob(n: int, row: int, col: int, size: int = 32) -> torch.Tensor:
@@ -42,3 +44,18 @@ def test_centroid_distance_measures_where_m_prime_puts_the_target_against_a_mean
     rec = reconstruction_metrics(x, x.mean(0, keepdim=True).expand_as(x))  # G paints the mean frame
     assert set(rec) == {"x_psnr", "x_psnr_mean_frame"}
     assert abs(float(rec["x_psnr"]) - float(rec["x_psnr_mean_frame"])) < 1e-4
+
+
+def test_the_report_reads_the_runs_figures_and_says_what_a_wrong_folder_is(tmp_path):
+    (tmp_path / "run" / "csv").mkdir(parents=True)
+    (tmp_path / "run" / "csv" / "metrics.csv").write_text(
+        "epoch,step,train/loss_g,val/x_psnr,val/x_psnr_mean_frame,val/m_centroid_px,val/m_centroid_px_mean\n"
+        "0,9,1.5,,,,\n0,9,,14.5,13.0,6.0,7.5\n1,19,,16.0,13.0,2.5,7.5\n")
+    rows = run_metrics(tmp_path / "run")
+    assert [r["epoch"] for r in rows] == [0, 1] and rows[1]["val/m_centroid_px"] == 2.5
+    assert "| run | 1 | 16.00 | 13.00 | 2.50 | 7.50 |" in markdown([tmp_path / "run"])
+    with pytest.raises(FileNotFoundError, match=r"nowhere/csv/metrics.csv does not exist: pass the folder of a "):
+        run_metrics(tmp_path / "nowhere")
+    (tmp_path / "run" / "csv" / "metrics.csv").write_text("epoch,step,val/action_mse\n0,9,0.1\n")
+    with pytest.raises(ValueError, match="logs none of val/x_psnr.*model=just_encoder"):
+        run_metrics(tmp_path / "run")

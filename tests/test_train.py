@@ -46,6 +46,14 @@ def test_main_job_trains_teacher_policy_and_evaluates(push_dataset, data_root, t
     assert "expert" in Path(ev["table"]).read_text()
     assert (run / "csv" / "metrics.csv").is_file()
     assert any((run / "wandb").glob("offline-run-*"))
+    # G's reconstruction figures, logged every validation epoch, read back by their command (issue 13)
+    proc = subprocess.run([sys.executable, "-m", "tfa_lightning.report.reconstruction", str(run)], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    (rows,) = json.loads(proc.stdout.splitlines()[-1]).values()
+    assert [r["epoch"] for r in rows] == [0] and set(rows[0]) == {"epoch", "val/x_psnr", "val/x_psnr_mean_frame",
+                                                                  "val/m_centroid_px", "val/m_centroid_px_mean"}
+    assert "| push-tfa-tiny-seed0 | 0 |" in proc.stdout
 
     # eval.py on the saved checkpoint reproduces the final evaluation episode by episode (same seeds).
     env = dict(os.environ, TFA_TORCH_THREADS="1")
