@@ -257,12 +257,18 @@ def test_mask_cache_is_built_once_reused_and_invalidated_when_the_teacher_change
     assert os.path.samefile(dm.mask_dir, mask_dir)
 
 
-def test_per_object_report_covers_the_validation_targets(trained, push_dataset):
-    from tfa_lightning.report.attention import per_object
+def test_per_command_report_covers_the_validation_commands_and_its_look_alikes(trained, push_dataset):
+    from tfa_lightning.report.attention import METRICS, markdown, per_command
 
     ckpt, *_ = trained
-    result = per_object(ckpt, push_dataset, subsample=1)
-    val = read_manifest(push_dataset)["split"]["val"]
-    assert set(result) == {read_episode(push_dataset / n, images=False).command.object for n in val}
-    for m in result.values():
-        assert 0 <= m["attention_on_target"] <= 1 and 0 <= m["word_retrieval"] <= 1
+    result = per_command(ckpt, push_dataset, subsample=1)
+    val = [read_episode(push_dataset / n, images=False) for n in read_manifest(push_dataset)["split"]["val"]]
+    assert set(result) == {e.command.name for e in val}
+    for name, m in result.items():
+        assert all(0 <= m[k] <= 1 for k in METRICS if not np.isnan(m[k])) and m["frames"] > 0
+        colour = next(e.command.colour for e in val if e.command.name == name)
+        lookalike = any(d.startswith(colour + " ") for e in val if e.command.name == name for d in e.meta["distractors"])
+        assert (m["lookalike_frames"] > 0) <= lookalike  # counted only where the scene holds one
+    assert any(m["lookalike_frames"] > 0 for m in result.values())  # the new scenes hold look-alikes on purpose
+    table = markdown(result)
+    assert table.count("\n") == len(result) + 4 and "| **min** |" in table

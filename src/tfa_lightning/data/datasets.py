@@ -25,7 +25,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from tfa_lightning.core.commands import Command, absent_target, scene_object
+from tfa_lightning.core.commands import COMMANDS, Command, absent_target, scene_object
 from tfa_lightning.core.images import uint8_to_unit
 from tfa_lightning.data.episode import Episode, EpisodeError, read_episode, read_png
 from tfa_lightning.data.manifest import MANIFEST, ManifestError, read_manifest
@@ -108,7 +108,8 @@ def _open_masks(path: Path, T: int, size: tuple[int, int]) -> np.ndarray:
 
 def _command_keys(c: Command) -> dict[str, torch.Tensor]:
     return {"tokens": torch.from_numpy(c.tokens()), "bow": torch.from_numpy(c.bag_of_words()),
-            "object": torch.tensor(c.object_id), "colour": torch.tensor(c.colour_id)}
+            "object": torch.tensor(c.object_id), "colour": torch.tensor(c.colour_id),
+            "command": torch.tensor(COMMANDS.index(c))}
 
 
 class FrameDataset(Dataset):
@@ -118,7 +119,9 @@ class FrameDataset(Dataset):
     (``neg_tokens`` [N, L], ``neg_target`` and ``neg_weight`` [N, |V|], N = the
     dataset's commands): the word target of
     :func:`~tfa_lightning.core.commands.absent_target` where the command's object
-    is not in this episode's scene (its meta), weight 0 where it is.
+    is not in this episode's scene (its meta), weight 0 where it is. For evaluation only, like
+    ``target_mask``: ``lookalike_mask``, the pixels of the other objects of the target's colour
+    (the red bubble wrap beside the red bowl), where a teacher that finds colours, not objects, looks.
     """
 
     def __init__(self, store: EpisodeStore, subsample: int) -> None:
@@ -127,11 +130,14 @@ class FrameDataset(Dataset):
         queries = sorted(set(store.commands), key=lambda c: c.sentence)
         self.neg_tokens = torch.from_numpy(np.stack([c.tokens() for c in queries])) if queries else None
         self.absent: list[tuple[torch.Tensor, torch.Tensor]] = []  # per episode: (target, weight) [N, |V|]
+        self.lookalikes: list[list[int]] = []  # per episode: the seg labels of objects coloured like the target
         for e, c in zip(store.episodes, store.commands):
             try:
                 present = [(c.colour, c.object)] + [scene_object(d) for d in e.meta.get("distractors", [])]
             except ValueError as err:
                 raise EpisodeError(e.path, f"meta.json distractors: {err}") from None
+            # distractor j has seg label 3 + j (sim.world); evaluation only, like target_mask
+            self.lookalikes.append([3 + j for j, (colour, _) in enumerate(present[1:]) if colour == c.colour])
             rows = [absent_target(q, present) for q in queries]  # all weight 0 where q's object is present
             self.absent.append((torch.from_numpy(np.stack([t for t, _ in rows])),
                                 torch.from_numpy(np.stack([w for _, w in rows]))))
@@ -142,8 +148,9 @@ class FrameDataset(Dataset):
     def __getitem__(self, idx: int) -> dict[str, torch.Tensor]:
         i, t = self.items[idx]
         target, weight = self.absent[i]
+        seg = self.store.seg(i, t)
         return {"frame": torch.from_numpy(uint8_to_unit(self.store.frame(i, t))), **_command_keys(self.store.commands[i]),
-                "target_mask": torch.from_numpy(self.store.seg(i, t) == 2),
+                "target_mask": torch.from_numpy(seg == 2), "lookalike_mask": torch.from_numpy(np.isin(seg, self.lookalikes[i])),
                 "episode": torch.tensor(self.store.episodes[i].index), "step": torch.tensor(t),
                 "neg_tokens": self.neg_tokens, "neg_target": target, "neg_weight": weight}
 

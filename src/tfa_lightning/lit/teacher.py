@@ -97,6 +97,7 @@ class LitTeacher(L.LightningModule):
                  prog_bar=True)
         self._accumulate("val/attention_on_target", attention_on_target(out.p, out.grid, batch["target_mask"]))
         self._accumulate("val/attention_uniform", uniform_on_target(batch["target_mask"]))
+        self._accumulate("val/attention_on_lookalike", attention_on_target(out.p, out.grid, batch["lookalike_mask"]))
         self._accumulate("val/word_retrieval", word_retrieval(out.word_logits, batch["bow"], CONTENT_INDEX).float())
         self._keep_examples(batch)
 

@@ -1,5 +1,7 @@
-"""The teacher's attention per target object, from a checkpoint and a dataset's validation frames:
-``python -m tfa_lightning.report.attention CKPT DATA`` (the metrics: ``models.attention_metrics``)."""
+"""The teacher's attention per command, from a checkpoint and a dataset's validation frames:
+``python -m tfa_lightning.report.attention CKPT DATA`` (the metrics: ``models.attention_metrics``).
+Issue 10's figures: on target, on a same-colour look-alike, on the teacher's regions (p) and on the
+mask the policy sees; the minimum over commands beside the mean."""
 
 from __future__ import annotations
 
@@ -8,42 +10,72 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from tfa_lightning.core.commands import CONTENT_INDEX, OBJECT_CLASSES
+from tfa_lightning.core.commands import COMMANDS, CONTENT_INDEX
 from tfa_lightning.lit.datamodule import EpisodeDataModule
 from tfa_lightning.lit.teacher import load_teacher
 from tfa_lightning.models.attention_metrics import attention_on_target, word_retrieval
 
+METRICS = ("attention_on_target", "attention_on_lookalike", "mask_on_target", "mask_on_lookalike", "word_retrieval")
+
+
+def _mask_share(mask: torch.Tensor, where: torch.Tensor) -> torch.Tensor:
+    """Share [B] of each mask's mass on ``where``'s pixels; NaN where ``where`` is empty."""
+    share = (mask * where).flatten(1).sum(1) / mask.flatten(1).sum(1).clamp_min(1e-8)
+    return torch.where(where.flatten(1).any(1), share, torch.full_like(share, float("nan")))
+
 
 @torch.no_grad()
-def per_object(teacher_ckpt: str | Path, root: str | Path, subsample: int = 3) -> dict[str, dict[str, float]]:
-    """Attention on target and word retrieval of a teacher on the validation frames of ``root``, per target object."""
+def per_command(teacher_ckpt: str | Path, root: str | Path, subsample: int = 3) -> dict[str, dict[str, float]]:
+    """A teacher on the validation frames of ``root``, per command: the share of attention (p, on the
+    teacher's regions) and of the mask the policy sees (m = x * mask: resized to the frame and
+    smoothed, ``models.mask.teacher_mask``) on the target and on the objects of the target's colour,
+    and word retrieval; ``frames`` counted, ``lookalike_frames`` those with a look-alike in view."""
     teacher = load_teacher(teacher_ckpt)
     dm = EpisodeDataModule(root, mode="frames", batch_size=64, subsample=subsample)
     dm.setup()
     sums: dict[str, dict[str, list[float]]] = {}
     for batch in dm.val_dataloader():
         out = teacher.net(batch["frame"], batch["tokens"])
-        on_target = attention_on_target(out.p, out.grid, batch["target_mask"])
-        retrieved = word_retrieval(out.word_logits, batch["bow"], CONTENT_INDEX).float()
-        for k in range(len(on_target)):
-            acc = sums.setdefault(OBJECT_CLASSES[int(batch["object"][k])], {"attention_on_target": [], "word_retrieval": []})
-            if not on_target[k].isnan():
-                acc["attention_on_target"].append(float(on_target[k]))
-            acc["word_retrieval"].append(float(retrieved[k]))
-    return {obj: {k: float(np.mean(v)) if v else float("nan") for k, v in acc.items()} for obj, acc in sorted(sums.items())}
+        mask = teacher.mask(batch["frame"], batch["tokens"], out)
+        target, lookalike = batch["target_mask"].float(), batch["lookalike_mask"].float()
+        values = {"attention_on_target": attention_on_target(out.p, out.grid, batch["target_mask"]),
+                  "attention_on_lookalike": attention_on_target(out.p, out.grid, batch["lookalike_mask"]),
+                  "mask_on_target": _mask_share(mask, target), "mask_on_lookalike": _mask_share(mask, lookalike),
+                  "word_retrieval": word_retrieval(out.word_logits, batch["bow"], CONTENT_INDEX).float()}
+        for k in range(len(batch["frame"])):
+            acc = sums.setdefault(COMMANDS[int(batch["command"][k])].name, {m: [] for m in METRICS})
+            for m, v in values.items():
+                if not v[k].isnan():
+                    acc[m].append(float(v[k]))
+    return {name: {**{m: float(np.mean(v)) if v else float("nan") for m, v in acc.items()},
+                   "frames": len(acc["word_retrieval"]), "lookalike_frames": len(acc["attention_on_lookalike"])}
+            for name, acc in sorted(sums.items())}
+
+
+def markdown(result: dict[str, dict[str, float]]) -> str:
+    """The per-command table, then the minimum and the mean over commands (each command weighs the same)."""
+    heads = ["p on target", "p on look-alike", "mask on target", "mask on look-alike", "word retrieval"]
+    lines = ["| command | " + " | ".join(heads) + " | frames (with a look-alike) |", "|---|" + "---|" * (len(heads) + 1)]
+    for name, r in result.items():
+        lines.append(f"| {name} | " + " | ".join(f"{r[m]:.3f}" for m in METRICS)
+                     + f" | {r['frames']} ({r['lookalike_frames']}) |")
+    for label, fn in (("**min**", np.nanmin), ("**mean**", np.nanmean)):
+        lines.append(f"| {label} | " + " | ".join(f"{fn([r[m] for r in result.values()]):.3f}" for m in METRICS) + " | |")
+    return "\n".join(lines) + "\n"
 
 
 def main(argv: list[str] | None = None) -> None:
     import argparse
     import json
 
-    parser = argparse.ArgumentParser(description="A teacher's attention on target and word retrieval per object.")
+    parser = argparse.ArgumentParser(description="A teacher's attention and mask on the target and on same-colour "
+                                                 "look-alikes, and its word retrieval, per command.")
     parser.add_argument("teacher_ckpt")
     parser.add_argument("data", help="an episode dataset, e.g. data/push_cpu (its validation split is used)")
+    parser.add_argument("--subsample", type=int, default=3, help="every n-th validation frame (default 3)")
     args = parser.parse_args(argv)
-    result = per_object(args.teacher_ckpt, args.data)
-    for obj, m in result.items():
-        print(f"{obj:10s} attention on target {m['attention_on_target']:.3f}   word retrieval {m['word_retrieval']:.3f}")
+    result = per_command(args.teacher_ckpt, args.data, args.subsample)
+    print(markdown(result), end="")
     print(json.dumps(result))
 
 
