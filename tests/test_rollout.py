@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 import torch
 
 from tfa_lightning.core.commands import commands_for_task
 from tfa_lightning.core.seeds import range_of
-from tfa_lightning.report.gorilla import gorilla_figure, pick_steps
+from tfa_lightning.report.gorilla import gorilla_figure, pick_steps, reproduced_share, side_by_side
 from tfa_lightning.rollout.evaluate import evaluate, make_jobs, resolve_commands
 from tfa_lightning.rollout.policies import RandomPolicy, check_spec
 
@@ -83,6 +85,33 @@ def test_gorilla_figure_needs_reconstructions(tmp_path):
     path = gorilla_figure(episode, tmp_path / "g.png", n_columns=4)
     assert path.stat().st_size > 1000
     assert list(pick_steps(10, 4, 4)) == [2, 4, 7, 9] and list(pick_steps(10, 4, None)) == [0, 3, 6, 9]
+
+
+def test_the_share_of_the_disturbance_x_prime_rebuilds_and_two_methods_side_by_side(tmp_path):
+    frames = np.full((6, 8, 8, 3), 100, np.uint8)
+    segs = np.zeros((6, 8, 8), np.uint8)
+    segs[2:4, :2, :] = 255  # a hand in view at steps 2 and 3: 32 pixels
+    frames[segs == 255] = 250
+    keeps = frames.copy()
+    keeps[2, 0] = 100  # x' leaves out one row of the hand (8 of its 32 pixels) and rebuilds the rest
+    share = reproduced_share(frames, segs, keeps)
+    assert share == {"disturbance": 0.75, "elsewhere": 1.0, "disturbance_pixels": 32, "frames_in_view": 2}
+    ignores = np.full_like(frames, 100)  # x' of the scene without the hand
+    assert reproduced_share(frames, segs, ignores)["disturbance"] == 0.0
+    assert np.isnan(reproduced_share(frames, np.zeros_like(segs), ignores)["disturbance"])
+
+    (episode,) = evaluate({"kind": "random"}, commands_for_task("push")[:1], 1, sim=SIM, max_steps=6, keep_frames=1)
+    episode.frames, episode.segs, episode.disturbances = frames, segs, [{"kind": "hands", "step": 2}]
+    for method, x_prime in (("tfa", ignores), ("wo_tfa", frames.copy())):
+        episode.reconstructions = (x_prime, frames // 2)
+        (tmp_path / method).mkdir()
+        (tmp_path / method / "results.json").write_text(json.dumps({"meta": {"method": method}}))
+        gorilla_figure(episode, tmp_path / method / f"gorilla_visual_{episode.seed}.png", n_columns=4)
+    infos = side_by_side([tmp_path / "tfa", tmp_path / "wo_tfa"], tmp_path / "both.png")
+    assert infos["tfa"]["share"]["disturbance"] == 0.0 and infos["wo_tfa"]["share"]["disturbance"] == 1.0
+    assert (tmp_path / "both.png").stat().st_size > 1000
+    with pytest.raises(FileNotFoundError, match="holds no gorilla_.*disturbance=visual"):
+        side_by_side([tmp_path], tmp_path / "none.png")
 
 
 @pytest.mark.slow

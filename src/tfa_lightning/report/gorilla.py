@@ -5,18 +5,43 @@ and m' (the masked one) show what the primary latent z holds: for a TFA policy
 the hands and the gorilla of a visual disturbance vanish from both while the
 target object stays. :func:`image_rows` draws any such rows of images (the
 training callback's x, x', m, m' grid uses it too).
+
+Beside each figure: :func:`reproduced_share`, the share of the disturbance's pixels (segmentation
+label 255) that x' reproduces, and the rows in an ``.npz``, so that
+``python -m tfa_lightning.report.gorilla EVAL_TFA EVAL_WO_TFA`` puts two methods' figures side by
+side (the first disturbed episode of each) with their shares.
 """
 
 from __future__ import annotations
 
+import argparse
+import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 
 from tfa_lightning.core.figures import save_figure
+from tfa_lightning.core.files import atomic_path
 
 DISTURBANCE_LABEL = 255  # segmentation label of disturbance bodies (hands, gorilla)
+REPRODUCED_TOLERANCE = 32  # a pixel of x' "shows" x there when their mean channel difference is this or less (of 255)
+
+
+def reproduced_share(frames: np.ndarray, segs: np.ndarray, x_prime: np.ndarray,
+                     tolerance: int = REPRODUCED_TOLERANCE) -> dict[str, float | int]:
+    """How much of the disturbance x' rebuilds: of the pixels labelled 255 in ``segs`` [T, H, W] over an
+    episode, the share where x' [T, H, W, 3] (uint8) is within ``tolerance`` of the frame x; beside it
+    the same share over every other pixel of those frames (how faithful x' is elsewhere). A policy whose
+    z ignores the hand or the gorilla rebuilds little of it while it still rebuilds the rest."""
+    diff = np.abs(frames.astype(np.int16) - x_prime.astype(np.int16)).mean(-1) <= tolerance
+    in_view = (segs == DISTURBANCE_LABEL).reshape(len(segs), -1).any(1)
+    ghost = segs[in_view] == DISTURBANCE_LABEL
+    shown = diff[in_view]
+    n = int(ghost.sum())
+    return {"disturbance": float(shown[ghost].mean()) if n else float("nan"),
+            "elsewhere": float(shown[~ghost].mean()) if n else float("nan"),
+            "disturbance_pixels": n, "frames_in_view": int(in_view.sum())}
 
 
 def image_rows(
@@ -76,13 +101,66 @@ def gorilla_figure(result, path: str | Path, n_columns: int = 8) -> Path:
     steps = pick_steps(len(result.frames), n_columns, min(fired) if fired else None)
     in_view = [bool(result.segs is not None and (result.segs[t] == DISTURBANCE_LABEL).any()) for t in steps]
     kinds = ", ".join(sorted({d["kind"] for d in result.disturbances})) or "none fired"
+    share = reproduced_share(result.frames, result.segs, x_prime) if result.segs is not None else None
     rows = {"x": result.frames[steps], "x'": x_prime[steps]}
     if m_prime is not None:
         rows["m'"] = m_prime[steps]
-    return image_rows(
-        rows,
-        path,
-        column_titles=[f"t={t}" for t in steps],
-        highlight=in_view,
-        title=f"{result.command} (seed {result.seed}; disturbance: {kinds}; red = in view)",
-    )
+    title = f"{result.command} (seed {result.seed}; disturbance: {kinds}; red = in view)"
+    if share is not None and share["disturbance_pixels"]:
+        title += f"\nx' rebuilds {share['disturbance']:.0%} of the disturbance's pixels, {share['elsewhere']:.0%} elsewhere"
+    path = Path(path)
+    with atomic_path(path.with_suffix(".npz")) as tmp:  # for the side-by-side figure of two methods
+        np.savez_compressed(tmp, steps=steps, in_view=np.array(in_view), **{f"row_{k}": v for k, v in rows.items()},
+                            info=np.array(json.dumps({"command": result.command, "seed": result.seed,
+                                                      "kinds": kinds, "share": share})))
+    return image_rows(rows, path, column_titles=[f"t={t}" for t in steps], highlight=in_view, title=title)
+
+
+def _first_figure(folder: Path) -> Path:
+    """The gorilla figure data of an eval.py output folder: the disturbed protocol's, lowest seed first."""
+    found = sorted(folder.glob("gorilla_*.npz"), key=lambda p: (p.stem.split("_")[1] == "benign", p.stem))
+    if not found:
+        raise FileNotFoundError(f"{folder} holds no gorilla_*.npz: pass the out= folder of python eval.py ckpt=... "
+                                "disturbance=visual with a policy that has a generator (n_videos >= 1)")
+    return found[0]
+
+
+def side_by_side(folders: Sequence[str | Path], path: str | Path) -> dict[str, dict]:
+    """One figure of the rows of each folder's first disturbed episode (method names from results.json)
+    and the shares of the disturbance each x' rebuilds; returns {method: info}."""
+    rows: dict[str, np.ndarray] = {}
+    infos: dict[str, dict] = {}
+    titles, highlight = None, None
+    for folder in map(Path, folders):
+        data = np.load(_first_figure(folder), allow_pickle=False)
+        info = json.loads(str(data["info"]))
+        method = json.loads((folder / "results.json").read_text())["meta"].get("method") or folder.name
+        infos[method] = info
+        titles = titles or [f"t={t}" for t in data["steps"]]
+        highlight = highlight if highlight is not None else [bool(v) for v in data["in_view"]]
+        for key in (k for k in data.files if k.startswith("row_")):
+            rows[f"{method}: {key[4:]}"] = data[key]
+    image_rows(rows, path, column_titles=titles, highlight=highlight,
+               title="\n".join(f"{m}: x' rebuilds {i['share']['disturbance']:.0%} of the disturbance "
+                               f"(seed {i['seed']}, {i['kinds']})" for m, i in infos.items()
+                               if i["share"] and i["share"]["disturbance_pixels"]))
+    return infos
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description="The disappearing gorilla of two or more eval.py runs side by side.")
+    parser.add_argument("folders", nargs="+", help="eval.py out= folders (disturbance=visual)")
+    parser.add_argument("--out", default="gorilla_side_by_side.png")
+    args = parser.parse_args(argv)
+    infos = side_by_side(args.folders, args.out)
+    for method, info in infos.items():
+        s = info["share"] or {}
+        print(f"{method:14s} {info['command']} seed {info['seed']} ({info['kinds']}): x' rebuilds "
+              f"{s.get('disturbance', float('nan')):.1%} of {s.get('disturbance_pixels', 0)} disturbance pixels "
+              f"in {s.get('frames_in_view', 0)} frames, {s.get('elsewhere', float('nan')):.1%} of the others")
+    print(args.out)
+    print(json.dumps(infos))
+
+
+if __name__ == "__main__":
+    main()
