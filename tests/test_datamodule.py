@@ -10,7 +10,15 @@ import numpy as np
 import pytest
 import torch
 
-from tfa_lightning.core.commands import MAX_TOKENS, VOCAB, WORD_INDEX, absent_target, parse_command, scene_object
+from tfa_lightning.core.commands import (
+    COMMANDS,
+    MAX_TOKENS,
+    VOCAB,
+    WORD_INDEX,
+    absent_target,
+    parse_command,
+    scene_object,
+)
 from tfa_lightning.data.datasets import window_starts
 from tfa_lightning.data.episode import EpisodeError, read_episode
 from tfa_lightning.data.manifest import read_manifest
@@ -63,6 +71,10 @@ def test_frame_samples_match_the_raw_files(push_dataset):
         np.testing.assert_array_equal(batch["target_mask"][k].numpy(), e.segs[t] == 2)
         np.testing.assert_array_equal(batch["tokens"][k].numpy(), e.command.tokens())
         assert int(batch["object"][k]) == e.command.object_id and int(batch["colour"][k]) == e.command.colour_id
+        assert COMMANDS[int(batch["command"][k])] == e.command
+        # the look-alikes: the distractors of the target's colour, by their seg labels 3 + j
+        same = [3 + j for j, d in enumerate(e.meta["distractors"]) if scene_object(d)[0] == e.command.colour]
+        np.testing.assert_array_equal(batch["lookalike_mask"][k].numpy(), np.isin(e.segs[t], same))
 
 
 def test_absent_target_silences_only_the_words_no_present_object_says():
