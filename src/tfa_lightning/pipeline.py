@@ -98,7 +98,7 @@ def given_teacher(cfg: DictConfig) -> Path | None:
         )
     info = read_checkpoint(path, "teacher", flag="model.teacher.ckpt")["hyper_parameters"]["data_info"]
     wanted = {"vocabulary size": (len(VOCAB), info.get("vocab_size")),
-              "image size": (int(cfg.scale.image_size), info.get("image_size"))}
+              "image size": (int(cfg.sim.image_size), info.get("image_size"))}  # the data's frames
     for what, (run, teacher) in wanted.items():
         if teacher is not None and int(teacher) != run:
             raise ValueError(f"model.teacher.ckpt={given}: a teacher for {what} {teacher}, but this run "
