@@ -92,27 +92,32 @@ def test_absent_target_silences_only_the_words_no_present_object_says():
         scene_object("green frog")
 
 
-def test_frame_samples_ask_every_command_whose_object_is_not_in_the_scene(push_dataset):
+def test_frame_samples_ask_every_command_absent_and_present(push_dataset):
     dm = EpisodeDataModule(push_dataset, mode="frames", batch_size=1, subsample=1)
     dm.setup()
     episodes = {e.index: e for e in _raw(push_dataset, "train")}
     commands = sorted({e.command for e in episodes.values()}, key=lambda c: c.sentence)
-    silenced = 0.0
+    silenced = named = 0.0
     for k in range(0, len(dm.train_set), 7):
         item = dm.train_set[k]
         e = episodes[int(item["episode"])]
         present = [(e.command.colour, e.command.object)] + [scene_object(d) for d in e.meta["distractors"]]
         assert item["neg_tokens"].shape == (len(commands), MAX_TOKENS)
-        for q, (tokens, target, weight) in enumerate(zip(item["neg_tokens"], item["neg_target"], item["neg_weight"])):
+        rows = zip(item["neg_tokens"], item["neg_target"], item["neg_weight"], item["pos_target"], item["pos_weight"])
+        for q, (tokens, target, weight, pos_target, pos_weight) in enumerate(rows):
             np.testing.assert_array_equal(tokens.numpy(), commands[q].tokens())
             if (commands[q].colour, commands[q].object) in present:
                 assert weight.sum() == 0  # asked for an object in view: nothing to silence
+                assert bool((pos_weight == 1).all())  # ... but all its words to name
+                np.testing.assert_array_equal(pos_target.numpy(), commands[q].bag_of_words())
+                named += 1
             else:
+                assert pos_weight.sum() == 0
                 want_target, want_weight = absent_target(commands[q], present)
                 np.testing.assert_array_equal(weight.numpy(), want_weight)
                 np.testing.assert_array_equal(target.numpy(), want_target)
                 silenced += float(weight.sum())
-    assert silenced > 0
+    assert silenced > 0 and named > 0
 
 
 def test_windows_line_up_frames_with_next_step_targets(push_dataset):

@@ -167,32 +167,40 @@ def test_training_on_real_episodes_lowers_the_loss_and_attends_to_the_target(tra
     assert list((work / "figures").glob("teacher_attention_epoch*.png"))
 
 
-def test_absent_and_entropy_terms_are_the_loss_they_say(push_dataset):
-    """train/loss = the paper's BCE + absent_weight * masked BCE of the absent queries + entropy_weight * H(p)."""
+def test_absent_present_and_entropy_terms_are_the_loss_they_say(push_dataset):
+    """train/loss = the paper's BCE + absent_weight * masked BCE of the absent queries
+    + present_weight * masked BCE of the present queries + entropy_weight * H(p)."""
     torch.manual_seed(0)
     dm = EpisodeDataModule(push_dataset, mode="frames", batch_size=8, subsample=1)
     dm.setup()
     batch = next(iter(dm.train_dataloader()))
     assert batch["neg_weight"].sum() > 0
-    module = LitTeacher({**MODEL, "absent_weight": 2.0, "entropy_weight": 0.1}, dm.data_info).eval()
+    assert batch["pos_weight"].sum() > 0
+    module = LitTeacher({**MODEL, "absent_weight": 2.0, "present_weight": 0.5, "entropy_weight": 0.1},
+                        dm.data_info).eval()
     logged: dict[str, float] = {}
     module.log = lambda name, value, **kw: logged.__setitem__(name, float(value))  # read what it logs
     with torch.no_grad():
         loss = float(module.training_step(batch, 0))
         out = module.net(batch["frame"], batch["tokens"])
         words = torch.nn.functional.binary_cross_entropy_with_logits(out.word_logits, batch["bow"])
-        absent = 0.0
-        for q in range(batch["neg_tokens"].shape[1]):  # each absent query on its own, through forward()
+        absent = present = 0.0
+        for q in range(batch["neg_tokens"].shape[1]):  # each query on its own, through forward()
             neg = module.net(batch["frame"], batch["neg_tokens"][:, q])
             bce = torch.nn.functional.binary_cross_entropy_with_logits(neg.word_logits, batch["neg_target"][:, q],
                                                                        reduction="none")
             absent += float((bce * batch["neg_weight"][:, q]).sum())
+            bce = torch.nn.functional.binary_cross_entropy_with_logits(neg.word_logits, batch["pos_target"][:, q],
+                                                                       reduction="none")
+            present += float((bce * batch["pos_weight"][:, q]).sum())
         absent /= float(batch["neg_weight"].sum())
+        present /= float(batch["pos_weight"].sum())
         entropy = float(-(out.p * out.p.log()).sum(1).mean())
     assert logged["train/loss_words"] == pytest.approx(float(words), rel=1e-5)
     assert logged["train/loss_absent"] == pytest.approx(absent, rel=1e-5)
     assert logged["train/attention_entropy"] == pytest.approx(entropy, rel=1e-5)
-    assert loss == pytest.approx(float(words) + 2.0 * absent + 0.1 * entropy, rel=1e-5)
+    assert logged["train/loss_present"] == pytest.approx(present, rel=1e-5)
+    assert loss == pytest.approx(float(words) + 2.0 * absent + 0.5 * present + 0.1 * entropy, rel=1e-5)
 
 
 def test_checkpoint_loads_safely_and_gives_the_same_attention(trained, push_dataset):

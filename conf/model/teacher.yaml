@@ -19,6 +19,9 @@ d_tau: 200               # hidden size of the word MLP tau
 absent_weight: 1.0       # also ask each frame for the dataset's objects NOT in its scene (episode meta): their
                          # words must stay silent. Breaks "attention as a code" (naming the words from the arm)
 entropy_weight: 0.02     # penalty on the attention's entropy: a peaked map cannot spell words by mixing regions
+present_weight: 0.0      # also ask each frame for the dataset's objects that ARE in its scene (episode meta):
+                         # each must be named from its own region, so one spot cannot answer for two objects
+entropy_warmup_epochs: 0 # epochs without the entropy penalty: a diffuse map lets every region earn gradient first
 lr: 1.0e-3
 weight_decay: 0.0
 batch_size: 32

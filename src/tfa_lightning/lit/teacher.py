@@ -73,15 +73,21 @@ class LitTeacher(L.LightningModule):
         loss = F.binary_cross_entropy_with_logits(out.word_logits, batch["bow"])  # the paper's loss
         self.log("train/loss_words", loss, batch_size=n)
         weight = float(self.hparams["model"].get("absent_weight", 0.0))
-        if weight > 0:
-            # The same frames asked for objects that are not there: their words must stay silent.
-            neg = self.net.attend(phi, grid, batch["neg_tokens"])  # every command of the dataset, of every frame
-            w = batch["neg_weight"]
-            absent = (F.binary_cross_entropy_with_logits(neg.word_logits, batch["neg_target"], reduction="none")
-                      * w).sum() / w.sum().clamp_min(1.0)
-            self.log("train/loss_absent", absent, batch_size=n)
-            loss = loss + weight * absent
+        present_weight = float(self.hparams["model"].get("present_weight", 0.0))
+        if weight > 0 or present_weight > 0:
+            # The same frames asked for every command of the dataset: objects that are not there
+            # must stay silent, objects that are (the commanded one and its rivals) must be named.
+            neg = self.net.attend(phi, grid, batch["neg_tokens"])  # [B, N, |V|]
+            for name, w_term, target, w in (("absent", weight, batch["neg_target"], batch["neg_weight"]),
+                                            ("present", present_weight, batch.get("pos_target"), batch.get("pos_weight"))):
+                if w_term > 0:
+                    term = (F.binary_cross_entropy_with_logits(neg.word_logits, target, reduction="none")
+                            * w).sum() / w.sum().clamp_min(1.0)
+                    self.log(f"train/loss_{name}", term, batch_size=n)
+                    loss = loss + w_term * term
         entropy_weight = float(self.hparams["model"].get("entropy_weight", 0.0))
+        if self.current_epoch < int(self.hparams["model"].get("entropy_warmup_epochs", 0)):
+            entropy_weight = 0.0  # a diffuse map first: every region gets gradient before the map is made peaked
         if entropy_weight > 0:
             # A peaked attention cannot spell the words with a mixture of unrelated regions (a code).
             entropy = -(out.p * out.p.clamp_min(1e-12).log()).sum(1).mean()
