@@ -10,7 +10,7 @@ defaults:
   - override hydra/job_logging: none
   - override hydra/hydra_logging: none
 
-episodes_per_command: 150    # the paper's 150 demonstrations per command
+episodes_per_command: ${scale.episodes_per_command}  # the scale's (cpu 60; scale=paper: the paper's 150), what train.py expects
 seed: 0                      # base collection seed (tfa_lightning.core.seeds.train_seed)
 workers: 2                   # worker processes, one env each
 data_root: ${oc.env:TFA_DATA_ROOT,${hydra:runtime.cwd}/data}

@@ -136,6 +136,26 @@ def test_fewer_then_more_episodes_reuse_the_folder(reference, sim, tmp_path):
     assert [(out / f).stat().st_mtime_ns for f in (MANIFEST, "collect_summary.json")] == stamp
 
 
+def test_a_second_run_waits_for_the_collection_writing_the_folder(reference, sim, tmp_path):
+    """Two runs started together on one dataset (a sweep, or train.py beside collect.py): the
+    second waits for the lock, then finds the dataset complete, instead of failing."""
+    import fcntl
+    import threading
+
+    out = tmp_path / "push"
+    shutil.copytree(reference[0], out)
+    result: dict = {}
+    with open(out / ".collect.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # the "other" collection
+        waiter = threading.Thread(target=lambda: result.update(collect_dataset(out, "push", N, 0, 1, sim,
+                                                                               progress=False)))
+        waiter.start()
+        waiter.join(timeout=3.0)
+        assert waiter.is_alive() and not result  # still waiting while the lock is held
+    waiter.join(timeout=60.0)
+    assert not waiter.is_alive() and result["attempted"] == 0  # then it checked the complete dataset
+
+
 @pytest.mark.slow
 def test_overwrite_replaces_the_dataset(reference, sim, tmp_path):
     out = tmp_path / "push"

@@ -268,8 +268,11 @@ def collect_dataset(out: Path | str, task: str, episodes_per_command: int, seed:
         try:
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            raise RuntimeError(f"another collection is writing {out} right now; wait for it or use another "
-                               f"{spelling['out']}=DIR") from None
+            # Another run (collect.py, or train.py's check of the same dataset) holds it: wait, then
+            # check what it left; two runs started together then share one dataset.
+            print(f"another collection is writing {out}; waiting for it to finish (or stop this and use "
+                  f"another {spelling['out']}=DIR)", file=sys.stderr, flush=True)
+            fcntl.flock(lock, fcntl.LOCK_EX)
         if overwrite:
             _clear(out)
         else:
