@@ -164,6 +164,8 @@ def test_training_on_real_episodes_lowers_the_loss_and_attends_to_the_target(tra
     assert after["val/attention_on_target"] > 3 * uniform
     assert after["val/attention_on_target"] > before["val/attention_on_target"] + 0.1
     assert on_train["val/attention_on_target"] > 3 * on_train["val/attention_uniform"]
+    per_command = [after[f"val/attention_on_target/{c.name}"] for c in commands_for_task("push")]
+    assert after["val/attention_on_target_min"] == pytest.approx(min(per_command))  # the bar: no command left out
     assert list((work / "figures").glob("teacher_attention_epoch*.png"))
 
 

@@ -30,7 +30,7 @@ import torch.nn.functional as F
 from torch import Tensor
 
 from tfa_lightning.core.checkpoints import read_checkpoint
-from tfa_lightning.core.commands import CONTENT_INDEX, VOCAB
+from tfa_lightning.core.commands import COMMANDS, CONTENT_INDEX, VOCAB
 from tfa_lightning.lit.teacher_figure import plot_attention_examples, top_words
 from tfa_lightning.models.attention_metrics import attention_on_target, uniform_on_target, word_retrieval
 from tfa_lightning.models.mask import apply_mask, teacher_mask
@@ -101,7 +101,10 @@ class LitTeacher(L.LightningModule):
         n = len(batch["frame"])
         self.log("val/loss", F.binary_cross_entropy_with_logits(out.word_logits, batch["bow"]), batch_size=n,
                  prog_bar=True)
-        self._accumulate("val/attention_on_target", attention_on_target(out.p, out.grid, batch["target_mask"]))
+        on_target = attention_on_target(out.p, out.grid, batch["target_mask"])
+        self._accumulate("val/attention_on_target", on_target)
+        for c in batch["command"].unique().tolist():  # per command: a mean can hide one never found
+            self._accumulate(f"val/attention_on_target/{COMMANDS[c].name}", on_target[batch["command"] == c])
         self._accumulate("val/attention_uniform", uniform_on_target(batch["target_mask"]))
         self._accumulate("val/attention_on_lookalike", attention_on_target(out.p, out.grid, batch["lookalike_mask"]))
         self._accumulate("val/word_retrieval", word_retrieval(out.word_logits, batch["bow"], CONTENT_INDEX).float())
@@ -122,8 +125,16 @@ class LitTeacher(L.LightningModule):
                 self._examples.append({k: batch[k][i].detach() for k in ("frame", "tokens", "episode")})
 
     def on_validation_epoch_end(self) -> None:
+        per_command = []
         for name, (total, count) in self._sums.items():
-            self.log(name, total / count if count else float("nan"), prog_bar=name != "val/attention_uniform")
+            value = total / count if count else float("nan")
+            if name.startswith("val/attention_on_target/"):
+                per_command += [value] if value == value else []  # NaN: never visible in these frames
+                self.log(name, value)
+            else:
+                self.log(name, value, prog_bar=name != "val/attention_uniform")
+        if per_command:  # the bar: every command found, not the mean
+            self.log("val/attention_on_target_min", min(per_command), prog_bar=True)
         self._sums = {}
         if self._examples and not self.trainer.sanity_checking:
             self.log_figure(Path(self.trainer.default_root_dir) / "figures"
