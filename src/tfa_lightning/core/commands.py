@@ -198,6 +198,20 @@ def absent_target(command: Command, present: list[tuple[str, str]]) -> tuple[np.
     return target, weight
 
 
+def scene_words(present: list[tuple[str, str]]) -> tuple[np.ndarray, np.ndarray]:
+    """Which content words some object of the scene says: target and weight [|V|] for the teacher's
+    region detector (multiple-instance learning: some region says each of these words, none says
+    the others). Scene-level labels only (which objects were placed), never pixels; words shared by
+    every command ("push", "the", ...) get weight 0."""
+    said = {w for c, o in [*present, *ALWAYS_IN_VIEW] for w in words(c) + words(o)}
+    target = np.zeros(len(VOCAB), dtype=np.float32)
+    weight = np.zeros(len(VOCAB), dtype=np.float32)
+    for i in CONTENT_INDEX:
+        weight[i] = 1.0
+        target[i] = float(VOCAB[i] in said)
+    return target, weight
+
+
 def parse_command(text: str) -> Command:
     """The Command whose sentence (or name) is ``text``; a clear error otherwise."""
     key = " ".join(words(text))

@@ -25,7 +25,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from tfa_lightning.core.commands import COMMANDS, VOCAB, Command, absent_target, scene_object
+from tfa_lightning.core.commands import COMMANDS, VOCAB, Command, absent_target, scene_object, scene_words
 from tfa_lightning.core.images import uint8_to_unit
 from tfa_lightning.data.episode import Episode, EpisodeError, read_episode, read_png
 from tfa_lightning.data.manifest import MANIFEST, ManifestError, read_manifest
@@ -121,7 +121,9 @@ class FrameDataset(Dataset):
     :func:`~tfa_lightning.core.commands.absent_target` where the command's object
     is not in this episode's scene (its meta), weight 0 where it is; and as a *present* query
     (``pos_target`` = the command's bag of words, ``pos_weight`` 1) where its object is in the
-    scene, so every object of the scene is asked for, not only the commanded one. For evaluation only, like
+    scene, so every object of the scene is asked for, not only the commanded one; ``scene_words``
+    (and its weight) [|V|]: the content words some object of the scene says
+    (:func:`~tfa_lightning.core.commands.scene_words`). For evaluation only, like
     ``target_mask``: ``lookalike_mask``, the pixels of the other objects of the target's colour
     (the red bubble wrap beside the red bowl), where a teacher that finds colours, not objects, looks.
     """
@@ -133,6 +135,7 @@ class FrameDataset(Dataset):
         self.neg_tokens = torch.from_numpy(np.stack([c.tokens() for c in queries])) if queries else None
         self.absent: list[tuple[torch.Tensor, torch.Tensor]] = []  # per episode: (target, weight) [N, |V|]
         self.present: list[tuple[torch.Tensor, torch.Tensor]] = []  # per episode: (bow, weight) [N, |V|]
+        self.scene: list[tuple[torch.Tensor, ...]] = []  # per episode: the words its objects say (target, weight)
         self.lookalikes: list[list[int]] = []  # per episode: the seg labels of objects coloured like the target
         for e, c in zip(store.episodes, store.commands):
             try:
@@ -144,6 +147,7 @@ class FrameDataset(Dataset):
             rows = [absent_target(q, present) for q in queries]  # all weight 0 where q's object is present
             self.absent.append((torch.from_numpy(np.stack([t for t, _ in rows])),
                                 torch.from_numpy(np.stack([w for _, w in rows]))))
+            self.scene.append(tuple(torch.from_numpy(a) for a in scene_words(present)))
             here = [(q.colour, q.object) in present for q in queries]
             self.present.append((torch.from_numpy(np.stack([q.bag_of_words() for q in queries])),
                                  torch.tensor(here, dtype=torch.float32)[:, None].expand(-1, len(VOCAB)).contiguous()))
@@ -160,7 +164,8 @@ class FrameDataset(Dataset):
                 "target_mask": torch.from_numpy(seg == 2), "lookalike_mask": torch.from_numpy(np.isin(seg, self.lookalikes[i])),
                 "episode": torch.tensor(self.store.episodes[i].index), "step": torch.tensor(t),
                 "neg_tokens": self.neg_tokens, "neg_target": target, "neg_weight": weight,
-                "pos_target": pos_target, "pos_weight": pos_weight}
+                "pos_target": pos_target, "pos_weight": pos_weight,
+                "scene_words": self.scene[i][0], "scene_words_weight": self.scene[i][1]}
 
 
 def window_starts(T: int, window: int, subsample: int, stride: int | None = None) -> list[int]:

@@ -21,6 +21,7 @@ and to the logger when it takes images.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -57,6 +58,8 @@ class LitTeacher(L.LightningModule):
         self.mask_options: dict[str, Any] = dict(model.get("mask") or {})
         self._sums: dict[str, list[float]] = {}  # metric -> [sum, count] over the validation epoch
         self._examples: list[dict[str, Tensor]] = []
+        self._content = torch.zeros(vocab_size)  # 1 on the colour and object words
+        self._content[list(CONTENT_INDEX)] = 1.0
 
     def forward(self, frame: Tensor, tokens: Tensor) -> TeacherOutput:
         return self.net(frame, tokens)
@@ -74,6 +77,7 @@ class LitTeacher(L.LightningModule):
         self.log("train/loss_words", loss, batch_size=n)
         weight = float(self.hparams["model"].get("absent_weight", 0.0))
         present_weight = float(self.hparams["model"].get("present_weight", 0.0))
+        neg = None
         if weight > 0 or present_weight > 0:
             # The same frames asked for every command of the dataset: objects that are not there
             # must stay silent, objects that are (the commanded one and its rivals) must be named.
@@ -93,8 +97,42 @@ class LitTeacher(L.LightningModule):
             entropy = -(out.p * out.p.clamp_min(1e-12).log()).sum(1).mean()
             self.log("train/attention_entropy", entropy, batch_size=n)
             loss = loss + entropy_weight * entropy
+        m = self.hparams["model"]
+        mil_weight, follow_weight = float(m.get("mil_weight", 0.0)), float(m.get("follow_weight", 0.0))
+        if mil_weight > 0 or follow_weight > 0:
+            r = self.net.tau(phi)  # [B, k, |V|]: the words each region says on its own (the same tau)
+            if mil_weight > 0:
+                # Multiple-instance learning from scene-level labels: some region says each word of
+                # the scene's objects (a smooth max over regions), no region says the others.
+                s = float(m.get("mil_sharpness", 5.0))
+                bag = (torch.logsumexp(s * r, dim=1) - math.log(r.shape[1])) / s
+                w = batch["scene_words_weight"]
+                mil = (F.binary_cross_entropy_with_logits(bag, batch["scene_words"], reduction="none") * w).sum() \
+                    / w.sum().clamp_min(1.0)
+                self.log("train/loss_mil", mil, batch_size=n)
+                loss = loss + mil_weight * mil
+            if follow_weight > 0:
+                # The attention follows the detector: to the regions that say all the query's content
+                # words. Its gradient (p - q) reaches every region, also those p has left: no lock-in.
+                p, bow, keep = out.p[:, None], batch["bow"][:, None], torch.ones(n, 1, device=phi.device)
+                if neg is not None and "pos_weight" in batch:  # the scene's other objects too
+                    p, bow = torch.cat([p, neg.p], 1), torch.cat([bow, batch["pos_target"]], 1)
+                    keep = torch.cat([keep, batch["pos_weight"][..., 0]], 1)
+                follow = (self._follow(p, bow, r, float(m.get("follow_temperature", 1.0))) * keep).sum() \
+                    / keep.sum().clamp_min(1.0)
+                self.log("train/loss_follow", follow, batch_size=n)
+                loss = loss + follow_weight * follow
         self.log("train/loss", loss, prog_bar=True, batch_size=n)
         return loss
+
+    def _follow(self, p: Tensor, bow: Tensor, r: Tensor, temperature: float) -> Tensor:
+        """KL(q || p) [B, Q] for attention p [B, Q, k] and queries' words ``bow`` [B, Q, |V|], where q is
+        the softmax over regions of how surely each region's own words ``r`` [B, k, |V|] are the
+        query's colour and object words (a red distractor says "red" but not "bowl")."""
+        content = bow * self._content.to(bow)
+        score = torch.einsum("bkv,bqv->bqk", F.logsigmoid(r), content)
+        q = torch.softmax(score / temperature, dim=-1).detach()
+        return (q * (q.clamp_min(1e-12).log() - p.clamp_min(1e-12).log())).sum(-1)
 
     def validation_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
         out = self.net(batch["frame"], batch["tokens"])
