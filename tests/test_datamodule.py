@@ -12,12 +12,14 @@ import torch
 
 from tfa_lightning.core.commands import (
     COMMANDS,
+    CONTENT_INDEX,
     MAX_TOKENS,
     VOCAB,
     WORD_INDEX,
     absent_target,
     parse_command,
     scene_object,
+    scene_words,
 )
 from tfa_lightning.data.datasets import window_starts
 from tfa_lightning.data.episode import EpisodeError, read_episode
@@ -88,6 +90,10 @@ def test_absent_target_silences_only_the_words_no_present_object_says():
     _, weight = absent_target(parse_command("push the white plate from left to right"), [("red", "bowl")])
     assert set(np.flatnonzero(weight)) == {WORD_INDEX["plate"]}
     assert scene_object("black-and-white qr box") == ("black-and-white", "qr box")
+    # The region detector's bag: every colour and object word, 1 where some object in view says it.
+    target, weight = scene_words([("red", "bowl"), ("black-and-white", "qr box")])
+    assert set(np.flatnonzero(target)) == {WORD_INDEX[w] for w in ("red", "bowl", "black", "and", "white", "qr", "box")}
+    assert set(np.flatnonzero(weight)) == set(CONTENT_INDEX) and weight[WORD_INDEX["push"]] == 0
     with pytest.raises(ValueError, match="green frog"):
         scene_object("green frog")
 
@@ -103,6 +109,7 @@ def test_frame_samples_ask_every_command_absent_and_present(push_dataset):
         e = episodes[int(item["episode"])]
         present = [(e.command.colour, e.command.object)] + [scene_object(d) for d in e.meta["distractors"]]
         assert item["neg_tokens"].shape == (len(commands), MAX_TOKENS)
+        np.testing.assert_array_equal(item["scene_words"].numpy(), scene_words(present)[0])
         rows = zip(item["neg_tokens"], item["neg_target"], item["neg_weight"], item["pos_target"], item["pos_weight"])
         for q, (tokens, target, weight, pos_target, pos_weight) in enumerate(rows):
             np.testing.assert_array_equal(tokens.numpy(), commands[q].tokens())
