@@ -22,6 +22,12 @@ entropy_weight: 0.02     # penalty on the attention's entropy: a peaked map cann
 present_weight: 0.0      # also ask each frame for the dataset's objects that ARE in its scene (episode meta):
                          # each must be named from its own region, so one spot cannot answer for two objects
 entropy_warmup_epochs: 0 # epochs without the entropy penalty: a diffuse map lets every region earn gradient first
+mil_weight: 0.0          # region word detector (tau on each region alone), multiple-instance learning from the
+                         # scene's objects (episode meta): some region says each of their words, none the others
+mil_sharpness: 5.0       # its smooth max over regions (logsumexp sharpness)
+follow_weight: 0.0       # the attention follows the detector: KL to the regions that say the query's colour and
+                         # object words (gradient to every region: no lock-in on the first spot found)
+follow_temperature: 1.0
 lr: 1.0e-3
 weight_decay: 0.0
 batch_size: 32
