@@ -101,6 +101,10 @@ def test_attention_on_target_and_word_retrieval_measure_what_they_say():
     assert word_retrieval(logits, bow, CONTENT_INDEX).tolist() == [True, True]
     logits[0, VOCAB.index("blue")] = -5.0  # "blue" falls below red/white/... : out of the top 4
     assert word_retrieval(logits, bow, CONTENT_INDEX).tolist() == [False, True]
+    logits = bow * 5 - 2
+    logits[0, VOCAB.index("red")] = 4.0  # a hedge: "red" above "box", though "blue" and "box" lead the rest
+    assert word_retrieval(logits, bow, CONTENT_INDEX).tolist() == [False, True]  # not the top 2
+    assert word_retrieval(logits, bow, CONTENT_INDEX, top=4).tolist() == [True, True]  # the old, looser test
 
 
 @pytest.mark.slow

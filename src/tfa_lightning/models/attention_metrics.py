@@ -7,8 +7,10 @@
   resize would leak a region's mass into its neighbours and cap the score.
   The same-run baseline is a uniform map, whose score is the target's pixel share.
 - ``word_retrieval``: whether the command's object and colour words are the
-  teacher's top predictions among the object and colour words (the top 4, or
-  as many as the command has when it has more: "black and white qr box" has 5).
+  teacher's top predictions among the object and colour words: its top n for a
+  command of n such words ("red bowl": 2, "black and white qr box": 5), so a
+  hedge that names two objects ("white plate red bowl" for either) fails
+  (``top=4`` gives the looser top-4 test of earlier versions).
   Words shared by many commands ("push", "the", "from", ...) are left out:
   they say nothing about where the teacher looked. Which words count is the
   caller's ``content_index`` (``core.commands.CONTENT_INDEX``): models know no vocabulary.
@@ -40,7 +42,7 @@ def uniform_on_target(target_mask: Tensor) -> Tensor:
     return torch.where(share > 0, share, torch.full_like(share, float("nan")))
 
 
-def word_retrieval(word_logits: Tensor, bow: Tensor, content_index: Sequence[int], top: int = 4) -> Tensor:
+def word_retrieval(word_logits: Tensor, bow: Tensor, content_index: Sequence[int], top: int = 0) -> Tensor:
     """[B] bool: all the command's content words rank in the top max(top, their number) of the content words."""
     idx = torch.as_tensor(content_index, device=word_logits.device)
     scores, wanted = word_logits[:, idx], bow[:, idx] > 0.5
