@@ -21,7 +21,8 @@ absent_weight: 1.0       # also ask each frame for the dataset's objects NOT in 
 entropy_weight: 0.02     # penalty on the attention's entropy: a peaked map cannot spell words by mixing regions
 present_weight: 0.0      # also ask each frame for the dataset's objects that ARE in its scene (episode meta):
                          # each must be named from its own region, so one spot cannot answer for two objects
-entropy_warmup_epochs: 0 # epochs without the entropy penalty: a diffuse map lets every region earn gradient first
+warmup_epochs: 0         # epochs without the entropy penalty and the follow term: a diffuse map (and the
+                         # detector) first, so that every region earns gradient before the map is sharpened
 mil_weight: 0.0          # region word detector (tau on each region alone), multiple-instance learning from the
                          # scene's objects (episode meta): some region says each of their words, none the others
 mil_sharpness: 5.0       # its smooth max over regions (logsumexp sharpness)

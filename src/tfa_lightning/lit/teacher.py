@@ -90,17 +90,18 @@ class LitTeacher(L.LightningModule):
                     self.log(f"train/loss_{name}", term, batch_size=n)
                     loss = loss + w_term * term
         entropy_weight = float(self.hparams["model"].get("entropy_weight", 0.0))
-        if self.current_epoch < int(self.hparams["model"].get("entropy_warmup_epochs", 0)):
-            entropy_weight = 0.0  # a diffuse map first: every region gets gradient before the map is made peaked
+        warm = self.current_epoch < int(self.hparams["model"].get("warmup_epochs", 0))
+        if warm:  # a diffuse map and a detector first: every region earns gradient before the map is sharpened
+            entropy_weight = 0.0
         if entropy_weight > 0:
             # A peaked attention cannot spell the words with a mixture of unrelated regions (a code).
             entropy = -(out.p * out.p.clamp_min(1e-12).log()).sum(1).mean()
             self.log("train/attention_entropy", entropy, batch_size=n)
             loss = loss + entropy_weight * entropy
         m = self.hparams["model"]
-        mil_weight, follow_weight = float(m.get("mil_weight", 0.0)), float(m.get("follow_weight", 0.0))
+        mil_weight, follow_weight = float(m.get("mil_weight", 0.0)), float(m.get("follow_weight", 0.0)) * (not warm)
         if mil_weight > 0 or follow_weight > 0:
-            r = self.net.tau(phi)  # [B, k, |V|]: the words each region says on its own (the same tau)
+            r = self.net.detector(phi)  # [B, k, |V|]: the words each region says on its own
             if mil_weight > 0:
                 # Multiple-instance learning from scene-level labels: some region says each word of
                 # the scene's objects (a smooth max over regions), no region says the others.

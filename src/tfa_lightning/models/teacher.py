@@ -35,7 +35,7 @@ class TeacherOutput:
 
 class Teacher(nn.Module):
     def __init__(self, vocab_size: int, backbone: nn.Module, d_phi: int, d_v: int = 200, d_h: int = 200,
-                 d_psi: int = 200, d_tau: int = 200) -> None:
+                 d_psi: int = 200, d_tau: int = 200, detector: bool = False) -> None:
         super().__init__()
         self.backbone = backbone
         self.W_omega = nn.Embedding(vocab_size + 1, d_v, padding_idx=PAD)  # token id 0 = padding
@@ -44,6 +44,10 @@ class Teacher(nn.Module):
         self.W_u = nn.Linear(d_h, d_psi, bias=False)
         self.W_p = nn.Linear(d_psi, 1, bias=False)  # a bias would cancel in the softmax
         self.tau = nn.Sequential(nn.Linear(d_phi, d_tau), nn.ReLU(inplace=True), nn.Linear(d_tau, vocab_size))
+        # Beyond the paper: the words each region says on its own (trained from scene-level labels by
+        # the teacher's multiple-instance term); its own head, as tau learns on attention mixtures.
+        self.detector = (nn.Sequential(nn.Linear(d_phi, d_tau), nn.ReLU(inplace=True), nn.Linear(d_tau, vocab_size))
+                         if detector else None)
 
     def encode_command(self, tokens: Tensor) -> Tensor:
         """u: the LSTM's hidden state after each command's last (non-padding) word."""
@@ -76,4 +80,5 @@ def build_teacher(model: dict, vocab_size: int, pretrained: bool = True) -> Teac
     backbone = build_backbone(model, pretrained=pretrained)
     return Teacher(vocab_size, backbone, d_phi=backbone.d_phi, d_v=int(model.get("d_v", 200)),
                    d_h=int(model.get("d_h", 200)), d_psi=int(model.get("d_psi", 200)),
-                   d_tau=int(model.get("d_tau", 200)))
+                   d_tau=int(model.get("d_tau", 200)),
+                   detector=float(model.get("mil_weight", 0.0)) > 0 or float(model.get("follow_weight", 0.0)) > 0)
