@@ -49,6 +49,25 @@ def held_out_factors(factors) -> list[str]:
     return list(FACTORS) if names == ["all"] else list(check_factors(names, key="factors"))
 
 
+def figure_teacher(cfg: DictConfig, spec: dict) -> Path | None:
+    """The teacher whose masks the gorilla figure shows as row m (``teacher=auto|PATH|null``)."""
+    import json
+
+    if cfg.teacher is None or spec["kind"] != "checkpoint":
+        return None
+    if cfg.teacher != "auto":
+        path = Path(hydra.utils.to_absolute_path(cfg.teacher))
+        if not path.is_file():
+            raise FileNotFoundError(f"teacher={cfg.teacher}: no such file; give a teacher checkpoint, auto or null")
+        return path
+    summary = Path(spec["path"]).parent.parent / "summary.json"  # <run>/checkpoints/x.ckpt -> <run>/summary.json
+    try:
+        found = json.loads(summary.read_text()).get("teacher_ckpt")
+    except (FileNotFoundError, json.JSONDecodeError):
+        return None
+    return Path(found) if found and Path(found).is_file() else None
+
+
 @hydra.main(version_base="1.3", config_path="conf", config_name="eval")
 def main(cfg: DictConfig) -> float:
     from tfa_lightning.pipeline import run_folder_guard
@@ -85,7 +104,8 @@ def evaluate_policy(cfg: DictConfig) -> float:
         print(f"evaluating into {out}; if this is interrupted, the same command with out={out} finishes it")
     payload = run_protocols(spec, meta, commands, sim, protocols, out, episodes=cfg.episodes,
                             start_seed=cfg.start_seed, workers=cfg.workers, n_videos=cfg.n_videos, out_flag="out",
-                            seed_range=cfg.seed_range, factors={name: [name] for name in factors})
+                            seed_range=cfg.seed_range, factors={name: [name] for name in factors},
+                            teacher=figure_teacher(cfg, spec))
     if complete:
         print(f"nothing to run: {out} already holds these results, with these settings")
     print(tables.markdown(tables.table_rows(payload)), end="")

@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import lightning.pytorch as pl
+import numpy as np
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
@@ -78,17 +79,24 @@ def _eval(tmp: Path, *overrides: str) -> subprocess.CompletedProcess:
 
 @pytest.mark.slow
 def test_same_seeds_same_results_with_one_or_two_workers(policy_ckpt, tmp_path):
+    teacher = LitTeacher(_model("teacher"), DATA_INFO, pretrained=False)
+    teacher_ckpt = tmp_path / "teacher.ckpt"
+    torch.save({"state_dict": teacher.state_dict(), "hyper_parameters": dict(teacher.hparams)}, teacher_ckpt)
     runs = []
-    for workers in (1, 2):
+    for workers, figure_teacher in ((1, teacher_ckpt), (2, None)):
         out = tmp_path / f"w{workers}"
         proc = _eval(tmp_path, f"ckpt={policy_ckpt}", "disturbance=visual", f"workers={workers}", "n_videos=1",
-                     f"out={out}")
+                     f"out={out}", f"teacher={figure_teacher or 'null'}")
         assert proc.returncode == 0, proc.stderr[-3000:]
         assert "| benign | tfa |" in proc.stdout
         runs.append(json.loads((out / "results.json").read_text()))
         assert (out / "results.md").exists() and (out / "results.csv").exists()
         assert len(list((out / "videos").glob("*.mp4"))) == 2  # n_videos=1 per protocol
         assert len(list(out.glob("gorilla_visual_*.png"))) == 1
+        rows = np.load(next(out.glob("gorilla_visual_*.npz")))
+        assert ("row_m" in rows) == (figure_teacher is not None)  # the teacher's masked frames, beside m'
+        if figure_teacher is not None:
+            assert rows["row_m"].shape == rows["row_x"].shape and rows["row_m"].dtype == np.uint8
     a, b = runs
     assert list(a["protocols"]) == ["benign", "visual"]
     assert a["protocols"] == b["protocols"]

@@ -16,10 +16,11 @@ from typing import Any
 import numpy as np
 import torch
 
+from tfa_lightning.core.commands import Command
 from tfa_lightning.core.files import digest, json_bytes, save_npy_atomic, write_json_atomic
 from tfa_lightning.data.episode import read_episode, read_png
 from tfa_lightning.data.manifest import read_manifest
-from tfa_lightning.lit.teacher import load_teacher
+from tfa_lightning.lit.teacher import LitTeacher, load_teacher
 
 COMPLETE = "complete.json"
 
@@ -35,6 +36,24 @@ def _complete(out: Path, names: list[str]) -> bool:
     except (FileNotFoundError, json.JSONDecodeError):
         return False
     return done.get("episodes") == names and all((out / f"{n}.npy").is_file() for n in names)
+
+
+@torch.no_grad()
+def frame_masks(teacher: LitTeacher, frames: np.ndarray, command: Command, batch_size: int = 64,
+                device: str = "cpu") -> np.ndarray:
+    """The teacher's masks uint8 [T, H, W] (mask * 255) of frames uint8 [T, H, W, 3] for ``command``."""
+    tokens = torch.from_numpy(command.tokens()).to(device)
+    masks = []
+    for i in range(0, len(frames), batch_size):
+        x = torch.from_numpy(np.ascontiguousarray(frames[i:i + batch_size])).to(device).permute(0, 3, 1, 2).float()
+        masks.append(teacher.mask(x / 127.5 - 1, tokens.expand(len(x), -1)))
+    return (torch.cat(masks) * 255).round().to(torch.uint8).cpu().numpy()
+
+
+def masked_frames(frames: np.ndarray, masks: np.ndarray) -> np.ndarray:
+    """m = x * mask as uint8 images (the policy's masked frames, as it sees them: mid-grey where masked out)."""
+    unit = frames.astype(np.float32) / 127.5 - 1
+    return ((unit * (masks[..., None] / 255.0) + 1) * 127.5).round().clip(0, 255).astype(np.uint8)
 
 
 @torch.no_grad()
@@ -61,12 +80,7 @@ def build_mask_cache(teacher_ckpt: str | Path, dataset_root: str | Path, batch_s
         size = tuple(episode.meta["image_size"])
         frames = np.stack([read_png(root / name / "frames" / f"{t:06d}.png", "frames", size)
                            for t in range(episode.length)])
-        tokens = torch.from_numpy(episode.command.tokens()).to(device)
-        masks = []
-        for i in range(0, len(frames), batch_size):
-            x = torch.from_numpy(frames[i:i + batch_size]).to(device).permute(0, 3, 1, 2).float() / 127.5 - 1
-            masks.append(teacher.mask(x, tokens.expand(len(x), -1)))
-        save_npy_atomic(target, (torch.cat(masks) * 255).round().to(torch.uint8).cpu().numpy())
+        save_npy_atomic(target, frame_masks(teacher, frames, episode.command, batch_size, device))
     write_json_atomic(out / COMPLETE, {"teacher_ckpt": str(teacher_ckpt), "mask": teacher.mask_options,
                                        "episodes": names})
     return out

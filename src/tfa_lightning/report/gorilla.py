@@ -88,9 +88,10 @@ def pick_steps(length: int, n_columns: int, first_disturbance: int | None) -> np
     return np.unique(np.linspace(start, length - 1, num=min(n_columns, length - start)).round().astype(int))
 
 
-def gorilla_figure(result, path: str | Path, n_columns: int = 8) -> Path:
+def gorilla_figure(result, path: str | Path, n_columns: int = 8, masked: np.ndarray | None = None) -> Path:
     """Fig. 5 for one episode kept with frames and reconstructions (a ``rollout.runner.EpisodeResult`` of
-    ``evaluate(keep_reconstructions=...)``: ``frames``, ``segs``, ``reconstructions``, ``disturbances``)."""
+    ``evaluate(keep_reconstructions=...)``: ``frames``, ``segs``, ``reconstructions``, ``disturbances``);
+    ``masked``: the teacher's masked frames m of the episode (uint8 [T, H, W, 3]), the row m' is compared with."""
     if result.frames is None or result.reconstructions is None:
         raise ValueError(
             f"episode seed {result.seed} was run without frames or reconstructions; "
@@ -103,6 +104,8 @@ def gorilla_figure(result, path: str | Path, n_columns: int = 8) -> Path:
     kinds = ", ".join(sorted({d["kind"] for d in result.disturbances})) or "none fired"
     share = reproduced_share(result.frames, result.segs, x_prime) if result.segs is not None else None
     rows = {"x": result.frames[steps], "x'": x_prime[steps]}
+    if masked is not None:
+        rows["m"] = masked[steps]
     if m_prime is not None:
         rows["m'"] = m_prime[steps]
     title = f"{result.command} (seed {result.seed}; disturbance: {kinds}; red = in view)"

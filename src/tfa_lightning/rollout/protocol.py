@@ -19,7 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from tfa_lightning.core.commands import Command
+from tfa_lightning.core.commands import Command, parse_command
 from tfa_lightning.core.files import write_json_atomic
 from tfa_lightning.core.video import write_video
 from tfa_lightning.report import tables
@@ -83,6 +83,7 @@ def run_protocols(
     n_videos: int = 0,
     progress: bool = True,
     out_flag: str | None = "out",
+    teacher: str | Path | None = None,
     seed_range: str = "test",
     factors: dict[str, list[str]] | None = None,
 ) -> dict[str, Any]:
@@ -121,7 +122,13 @@ def run_protocols(
         shown = [r for r in kept if r.reconstructions is not None]
         if shown:  # an episode in which the disturbance fired, when one did
             r = next((r for r in shown if r.disturbances), shown[0])
-            gorilla_figure(r, out / f"gorilla_{name}_{r.seed}.png")
+            masked = None
+            if teacher is not None:  # the row m: what the teacher showed the policy in that episode
+                from tfa_lightning.lit.mask_cache import frame_masks, masked_frames
+                from tfa_lightning.lit.teacher import load_teacher
+
+                masked = masked_frames(r.frames, frame_masks(load_teacher(teacher), r.frames, parse_command(r.command)))
+            gorilla_figure(r, out / f"gorilla_{name}_{r.seed}.png", masked=masked)
         write_json_atomic(out / PROTOCOLS / f"{name}.json", {"meta": meta, "episodes": records})  # after its files
         done[name] = records
     payload = tables.results_payload({name: done[name] for name in protocols}, meta)
