@@ -286,3 +286,23 @@ def test_per_command_report_covers_the_validation_commands_and_its_look_alikes(t
     assert any(m["lookalike_frames"] > 0 for m in result.values())  # the new scenes hold look-alikes on purpose
     table = markdown(result)
     assert table.count("\n") == len(result) + 4 and "| **min** |" in table
+    # Several teachers: one ablation row each, from the command line (the README's ablation table).
+    from tfa_lightning.report.attention import main
+
+    main([str(ckpt), str(ckpt), str(push_dataset), "--names", "a", "b", "--subsample", "2"])
+    with pytest.raises(SystemExit):
+        main([str(ckpt), str(ckpt), str(push_dataset), "--names", "only-one"])
+
+
+def test_ablation_table_has_a_row_per_teacher_and_the_minimum_over_commands():
+    from tfa_lightning.report.attention import METRICS, ablation_markdown
+
+    def row(on):
+        return {c: {**{m: 0.0 for m in METRICS}, "attention_on_target": v} for c, v in on.items()}
+
+    table = ablation_markdown({"paper": row({"push_red_bowl": 0.0, "push_blue_box": 0.9}),
+                               "ours": row({"push_red_bowl": 0.7, "push_blue_box": 0.8})})
+    lines = table.splitlines()
+    assert lines[0].startswith("| teacher | blue_box | red_bowl | **min** | mean")
+    assert lines[2].startswith("| paper | 0.900 | 0.000 | **0.000** | 0.450")
+    assert lines[3].startswith("| ours | 0.800 | 0.700 | **0.700** | 0.750")

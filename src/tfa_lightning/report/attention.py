@@ -64,19 +64,49 @@ def markdown(result: dict[str, dict[str, float]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def ablation_markdown(results: dict[str, dict[str, dict[str, float]]]) -> str:
+    """One row per teacher (an ablation): p on target per command, its minimum and mean, the mean
+    p on a look-alike, the mask on target's minimum, and word retrieval's mean."""
+    commands = sorted({c for r in results.values() for c in r})
+    heads = [c.removeprefix("push_").removeprefix("pick_") for c in commands]
+    lines = ["| teacher | " + " | ".join(heads) + " | **min** | mean | p on look-alike | mask on target, min "
+             "| word retrieval |", "|---|" + "---|" * (len(heads) + 5)]
+    for name, r in results.items():
+        on = [r.get(c, {}).get("attention_on_target", float("nan")) for c in commands]
+        look = np.nanmean([v["attention_on_lookalike"] for v in r.values()])
+        mask = np.nanmin([v["mask_on_target"] for v in r.values()])
+        words = np.nanmean([v["word_retrieval"] for v in r.values()])
+        lines.append(f"| {name} | " + " | ".join(f"{v:.3f}" for v in on)
+                     + f" | **{np.nanmin(on):.3f}** | {np.nanmean(on):.3f} | {look:.3f} | {mask:.3f} | {words:.3f} |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> None:
     import argparse
     import json
 
     parser = argparse.ArgumentParser(description="A teacher's attention and mask on the target and on same-colour "
-                                                 "look-alikes, and its word retrieval, per command.")
-    parser.add_argument("teacher_ckpt")
-    parser.add_argument("data", help="an episode dataset, e.g. data/push_cpu (its validation split is used)")
+                                                 "look-alikes, and its word retrieval, per command; with several "
+                                                 "teachers, one row each (an ablation table).")
+    parser.add_argument("paths", nargs="+", metavar="CKPT... DATA",
+                        help="teacher checkpoint(s), then an episode dataset, e.g. data/push_cpu (its validation split)")
+    parser.add_argument("--names", nargs="*", help="row names for several teachers (default: their run folders)")
     parser.add_argument("--subsample", type=int, default=3, help="every n-th validation frame (default 3)")
     args = parser.parse_args(argv)
-    result = per_command(args.teacher_ckpt, args.data, args.subsample)
-    print(markdown(result), end="")
-    print(json.dumps(result))
+    if len(args.paths) < 2:
+        parser.error("give at least one teacher checkpoint and then the dataset")
+    *ckpts, data = args.paths
+    if len(ckpts) == 1 and not args.names:
+        result = per_command(ckpts[0], data, args.subsample)
+        print(markdown(result), end="")
+        print(json.dumps(result))
+        return
+    names = args.names or [Path(c).resolve().parent.parent.name for c in ckpts]
+    if len(names) != len(ckpts):
+        parser.error(f"--names gives {len(names)} names for {len(ckpts)} teachers")
+    results = {n: per_command(c, data, args.subsample) for n, c in zip(names, ckpts)}
+    print(ablation_markdown(results), end="")
+    print(json.dumps(results))
 
 
 if __name__ == "__main__":
