@@ -22,9 +22,8 @@ from tfa_lightning.models.backbones import RegionBackbone, VGG19Backbone, vgg19_
 from tfa_lightning.models.mask import apply_mask, teacher_mask
 from tfa_lightning.models.teacher import build_teacher
 
-# The default model config at test size (conf/model/teacher.yaml's keys).
-# The extra loss terms are off here: on 4 training episodes they keep the attention from
-# "clicking" within a test's budget (on the cpu-scale dataset it clicks in the first epoch).
+# The model config at test size (conf/model/teacher.yaml's keys) with the paper's loss alone;
+# test_the_default_loss_... trains with the default's extra terms.
 MODEL = {"name": "teacher", "backbone": "regions", "grid": 16, "d_phi": 64, "region_width": 16, "region_context": 2,
          "d_v": 32, "d_h": 32, "d_psi": 32, "d_tau": 32, "absent_weight": 0.0, "entropy_weight": 0.0, "lr": 3e-3,
          "mask": {"variant": "gaussian", "sigma": 0.5}}
@@ -132,6 +131,18 @@ def test_vgg19_builds_from_a_torchvision_state_dict_and_refuses_without_one(tmp_
 # ----------------------------------------------------------------------------- real episodes
 
 
+# The loss terms the default config trains with (conf/model/teacher.yaml), beyond the paper's.
+LOSS_KEYS = ("absent_weight", "present_weight", "entropy_weight", "warmup_epochs", "mil_weight", "mil_sharpness",
+             "follow_weight", "follow_temperature")
+
+
+def _default_loss() -> dict:
+    import yaml
+
+    conf = yaml.safe_load((Path(__file__).resolve().parents[1] / "conf" / "model" / "teacher.yaml").read_text())
+    return {k: conf[k] for k in LOSS_KEYS}
+
+
 def _val_metrics(trainer: L.Trainer, module: LitTeacher, dm: EpisodeDataModule) -> dict[str, float]:
     return {k: float(v) for k, v in trainer.validate(module, datamodule=dm, verbose=False)[0].items()}
 
@@ -154,6 +165,26 @@ def trained(push_dataset_4, tmp_path_factory):
     ckpt = work / "teacher.ckpt"
     trainer.save_checkpoint(str(ckpt))
     return ckpt, before, after, on_train, work
+
+
+@pytest.mark.slow
+def test_the_default_loss_finds_every_command_s_target_on_real_episodes(push_dataset_4, tmp_path):
+    """The loss train.py uses by default (every term of conf/model/teacher.yaml) on a small real push
+    dataset: every command's target gets attention far above a uniform map, on unseen validation
+    episodes; the minimum over commands, not the mean, because one command never found is the failure."""
+    torch.manual_seed(0)
+    dm = EpisodeDataModule(push_dataset_4, mode="frames", batch_size=16, subsample=1)
+    dm.setup()
+    loss = _default_loss()
+    assert loss["mil_weight"] > 0 and loss["follow_weight"] > 0  # the test covers what the default trains with
+    module = LitTeacher({**MODEL, **loss}, dm.data_info)
+    trainer = L.Trainer(max_epochs=16, accelerator="cpu", logger=False, enable_checkpointing=False,
+                        enable_progress_bar=False, enable_model_summary=False, default_root_dir=str(tmp_path),
+                        num_sanity_val_steps=0, check_val_every_n_epoch=16)
+    trainer.fit(module, datamodule=dm)
+    after = {k: float(v) for k, v in trainer.callback_metrics.items()}
+    assert after["val/attention_on_target_min"] > 3 * after["val/attention_uniform"]
+    assert after["val/attention_on_target"] > 0.3
 
 
 @pytest.mark.slow
