@@ -26,6 +26,7 @@ warmup_epochs: 0         # epochs without the entropy penalty and the follow ter
 mil_weight: 0.0          # region word detector (tau on each region alone), multiple-instance learning from the
                          # scene's objects (episode meta): some region says each of their words, none the others
 mil_sharpness: 5.0       # its smooth max over regions (logsumexp sharpness)
+mil_head: own            # own: a detector head of its own; shared: tau itself says each region's words
 follow_weight: 0.0       # the attention follows the detector: KL to the regions that say the query's colour and
                          # object words (gradient to every region: no lock-in on the first spot found)
 follow_temperature: 1.0

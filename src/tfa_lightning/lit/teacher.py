@@ -101,7 +101,9 @@ class LitTeacher(L.LightningModule):
         m = self.hparams["model"]
         mil_weight, follow_weight = float(m.get("mil_weight", 0.0)), float(m.get("follow_weight", 0.0)) * (not warm)
         if mil_weight > 0 or follow_weight > 0:
-            r = self.net.detector(phi)  # [B, k, |V|]: the words each region says on its own
+            # [B, k, |V|]: the words each region says on its own; with tau itself (mil_head=shared) a region
+            # that says words its scene's objects do not (a fixed "code" spot on the table) pays for it
+            r = (self.net.detector or self.net.tau)(phi)
             if mil_weight > 0:
                 # Multiple-instance learning from scene-level labels: some region says each word of
                 # the scene's objects (a smooth max over regions), no region says the others.

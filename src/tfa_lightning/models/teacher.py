@@ -45,7 +45,7 @@ class Teacher(nn.Module):
         self.W_p = nn.Linear(d_psi, 1, bias=False)  # a bias would cancel in the softmax
         self.tau = nn.Sequential(nn.Linear(d_phi, d_tau), nn.ReLU(inplace=True), nn.Linear(d_tau, vocab_size))
         # Beyond the paper: the words each region says on its own (trained from scene-level labels by
-        # the teacher's multiple-instance term); its own head, as tau learns on attention mixtures.
+        # the teacher's multiple-instance term), its own head (mil_head=own) or tau itself (shared).
         self.detector = (nn.Sequential(nn.Linear(d_phi, d_tau), nn.ReLU(inplace=True), nn.Linear(d_tau, vocab_size))
                          if detector else None)
 
@@ -81,4 +81,5 @@ def build_teacher(model: dict, vocab_size: int, pretrained: bool = True) -> Teac
     return Teacher(vocab_size, backbone, d_phi=backbone.d_phi, d_v=int(model.get("d_v", 200)),
                    d_h=int(model.get("d_h", 200)), d_psi=int(model.get("d_psi", 200)),
                    d_tau=int(model.get("d_tau", 200)),
-                   detector=float(model.get("mil_weight", 0.0)) > 0 or float(model.get("follow_weight", 0.0)) > 0)
+                   detector=model.get("mil_head", "own") == "own"
+                   and (float(model.get("mil_weight", 0.0)) > 0 or float(model.get("follow_weight", 0.0)) > 0))
