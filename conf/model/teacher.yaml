@@ -19,11 +19,11 @@ d_tau: 200               # hidden size of the word MLP tau
 absent_weight: 1.0       # also ask each frame for the dataset's objects NOT in its scene (episode meta): their
                          # words must stay silent. Breaks "attention as a code" (naming the words from the arm)
 entropy_weight: 0.02     # penalty on the attention's entropy: a peaked map cannot spell words by mixing regions
-present_weight: 0.0      # also ask each frame for the dataset's objects that ARE in its scene (episode meta):
+present_weight: 1.0      # also ask each frame for the dataset's objects that ARE in its scene (episode meta):
                          # each must be named from its own region, so one spot cannot answer for two objects
-warmup_epochs: 0         # epochs without the entropy penalty and the follow term: a diffuse map (and the
+warmup_epochs: 1         # epochs without the entropy penalty and the follow term: a diffuse map (and the
                          # detector) first, so that every region earns gradient before the map is sharpened
-mil_weight: 0.0          # region word detector (tau on each region alone), multiple-instance learning from the
+mil_weight: 1.0          # region word detector (tau on each region alone), multiple-instance learning from the
                          # scene's objects (episode meta): some region says each of their words, none the others
 mil_sharpness: 5.0       # its smooth max over regions (logsumexp sharpness)
 mil_head: own            # own: a detector head of its own; shared: tau itself says each region's words
