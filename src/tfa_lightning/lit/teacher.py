@@ -12,6 +12,20 @@ loss alone) leave looking at the named object as the only way to a low loss:
   the arm names them in these scenes too, and pays.
 - ``entropy_weight``: a penalty on the entropy of p. A peaked attention cannot spell
   the words with a mixture of unrelated regions (the second kind of code seen).
+- ``present_weight``: each frame is also asked for every command of the dataset whose
+  object *is* in its scene (the rivals of the commanded object): four queries a frame on
+  push instead of one.
+- ``mil_weight``: a region word detector (its own head, or tau: ``mil_head``) trained by
+  multiple-instance learning from the same scene-level labels: some region says each
+  colour and object word of the scene's objects, none says the others. It shapes the
+  region features phi, and with it the teacher found the red bowl, which the terms above
+  left at 0.000 (docs/results/session5-teacher/).
+- ``warmup_epochs``: the entropy penalty (and ``follow_weight``) start after this many
+  epochs, so the map is not sharpened onto the first spot found before every region earned
+  gradient. ``follow_weight``: KL from p to the detector's regions (off: it halved p on
+  target, the detector fires on a halo around the objects).
+
+All weights 0 is the paper's loss.
 
 Validation measures what the attention is for (``tfa_lightning.report.attention``):
 attention on the target's pixels against a uniform map, word retrieval, and a
