@@ -342,3 +342,14 @@ def test_ablation_table_has_a_row_per_teacher_and_the_minimum_over_commands():
     assert lines[0].startswith("| teacher | blue_box | red_bowl | **min** | mean")
     assert lines[2].startswith("| paper | 0.900 | 0.000 | **0.000** | 0.450")
     assert lines[3].startswith("| ours | 0.800 | 0.700 | **0.700** | 0.750")
+
+
+def test_validation_figure_shows_every_command_round_robin():
+    """Fig. 3: one example per command first (here 10 frames of command 6 come before any other)."""
+    module = LitTeacher(MODEL, INFO)
+    commands = [6] * 10 + [7, 8, 8, 9]
+    batch = {"frame": torch.zeros(len(commands), 3, 32, 32), "tokens": torch.ones(len(commands), 11, dtype=torch.long),
+             "episode": torch.arange(len(commands)), "command": torch.tensor(commands)}
+    module._keep_examples(batch)
+    shown = [int(e["command"]) for e in module._shown()]
+    assert len(shown) == 8 and shown == [6, 7, 8, 9, 6, 8, 6, 6]

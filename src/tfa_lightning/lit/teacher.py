@@ -173,11 +173,27 @@ class LitTeacher(L.LightningModule):
         acc[1] += len(values)
 
     def _keep_examples(self, batch: dict[str, Tensor]) -> None:
+        """Up to N_EXAMPLES frames per command, each from its own episode; the figure takes them
+        round-robin over commands, so every command is shown (Fig. 3: one example per command)."""
         seen = {int(e["episode"]) for e in self._examples}
-        for i, ep in enumerate(batch["episode"].tolist()):
-            if len(self._examples) < N_EXAMPLES and ep not in seen:
+        count: dict[int, int] = {}
+        for e in self._examples:
+            count[int(e["command"])] = count.get(int(e["command"]), 0) + 1
+        for i, (ep, c) in enumerate(zip(batch["episode"].tolist(), batch["command"].tolist())):
+            if count.get(c, 0) < N_EXAMPLES and ep not in seen:
                 seen.add(ep)
-                self._examples.append({k: batch[k][i].detach() for k in ("frame", "tokens", "episode")})
+                count[c] = count.get(c, 0) + 1
+                self._examples.append({k: batch[k][i].detach() for k in ("frame", "tokens", "episode", "command")})
+
+    def _shown(self) -> list[dict[str, Tensor]]:
+        by_command: dict[int, list[dict[str, Tensor]]] = {}
+        for e in self._examples:
+            by_command.setdefault(int(e["command"]), []).append(e)
+        queues = [by_command[c] for c in sorted(by_command)]
+        shown = []
+        while len(shown) < N_EXAMPLES and any(queues):
+            shown += [q.pop(0) for q in queues if q][: N_EXAMPLES - len(shown)]
+        return shown
 
     def on_validation_epoch_end(self) -> None:
         per_command = []
@@ -199,8 +215,9 @@ class LitTeacher(L.LightningModule):
     @torch.no_grad()
     def log_figure(self, path: Path) -> Path:
         """The Fig. 3-like picture of the kept validation examples, as PNG and to image-capable loggers."""
-        frame = torch.stack([e["frame"] for e in self._examples])
-        tokens = torch.stack([e["tokens"] for e in self._examples])
+        shown = self._shown()
+        frame = torch.stack([e["frame"] for e in shown])
+        tokens = torch.stack([e["tokens"] for e in shown])
         out = self.net(frame, tokens)
         sentences = [" ".join(VOCAB[t - 1] for t in row if t) for row in tokens.tolist()]
         path = plot_attention_examples(frame, apply_mask(frame, self.mask(frame, tokens, out)), sentences,
