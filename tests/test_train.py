@@ -125,7 +125,8 @@ def test_debug_fast_runs_one_batch_through_everything(push_dataset, data_root, t
 
 # README's train.py commands (and the experiment rules) as configs: composed, not run.
 COMMANDS = [[], ["model=teacher"], ["model=just_encoder"], ["model=vae"], ["model=wo_tfa"], ["model=tfa_blind"],
-            ["model=teacher", "model.absent_weight=0", "model.entropy_weight=0", "name=push-teacher-paper-loss"],
+            ["model=teacher", "model.absent_weight=0", "model.entropy_weight=0", "model.present_weight=0",
+             "model.mil_weight=0", "model.warmup_epochs=0", "name=push-teacher-paper-loss"],
             ["ckpt_path=last"], ["debug=fast"], ["trainer=gpu", "scale=paper", "model=wo_tfa"],
             ["scale=paper", "experiment=paper"], ["scale=cpu", "experiment=paper"], ["scale=tiny", "experiment=cpu"]]
 
