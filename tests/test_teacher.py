@@ -17,7 +17,7 @@ from tfa_lightning.data.manifest import read_manifest
 from tfa_lightning.lit.datamodule import EpisodeDataModule
 from tfa_lightning.lit.mask_cache import build_mask_cache, masks_key
 from tfa_lightning.lit.teacher import LitTeacher, load_teacher
-from tfa_lightning.models.attention_metrics import attention_on_target, uniform_on_target, word_retrieval
+from tfa_lightning.models.attention_metrics import attention_on_target, mask_share, uniform_on_target, word_retrieval
 from tfa_lightning.models.backbones import RegionBackbone, VGG19Backbone, vgg19_features
 from tfa_lightning.models.mask import apply_mask, teacher_mask
 from tfa_lightning.models.teacher import build_teacher
@@ -93,6 +93,10 @@ def test_attention_on_target_and_word_retrieval_measure_what_they_say():
     torch.testing.assert_close(share, torch.tensor([1.0, 1 / 16]))
     torch.testing.assert_close(uniform_on_target(target), torch.tensor([1 / 16, 1 / 16]))
     assert attention_on_target(p, (4, 4), torch.zeros_like(target)).isnan().all()  # target not visible
+    mask = torch.zeros(2, 32, 32)
+    mask[0, :8, :8], mask[1] = 1.0, 1.0  # on the target only; everywhere
+    torch.testing.assert_close(mask_share(mask, target), torch.tensor([1.0, 1 / 16]))
+    assert mask_share(mask, torch.zeros_like(target)).isnan().all()
 
     box, qr = parse_command("push the blue box from left to right"), parse_command("push_black_and_white_qr_box")
     bow = torch.from_numpy(np.stack([box.bag_of_words(), qr.bag_of_words()]))
@@ -307,7 +311,7 @@ def test_mask_cache_is_built_once_reused_and_invalidated_when_the_teacher_change
     assert os.path.samefile(dm.mask_dir, mask_dir)
 
 
-def test_per_command_report_covers_the_validation_commands_and_its_look_alikes(trained, push_dataset):
+def test_per_command_report_covers_the_validation_commands_and_its_look_alikes(trained, push_dataset, tmp_path):
     from tfa_lightning.report.attention import METRICS, markdown, per_command
 
     ckpt, *_ = trained
@@ -328,6 +332,9 @@ def test_per_command_report_covers_the_validation_commands_and_its_look_alikes(t
     main([str(ckpt), str(ckpt), str(push_dataset), "--names", "a", "b", "--subsample", "2"])
     with pytest.raises(SystemExit):
         main([str(ckpt), str(ckpt), str(push_dataset), "--names", "only-one"])
+    # Where it looks for one command: a figure (this teacher has no detector: x, p and the target).
+    main([str(ckpt), str(push_dataset), "--probe", val[0].command.name, "--out", str(tmp_path / "probe.png")])
+    assert (tmp_path / "probe.png").stat().st_size > 0
 
 
 def test_ablation_table_has_a_row_per_teacher_and_the_minimum_over_commands():

@@ -36,6 +36,14 @@ def attention_on_target(p: Tensor, grid: tuple[int, int], target_mask: Tensor) -
     return torch.where(target_mask.flatten(1).any(1), share, torch.full_like(share, float("nan")))
 
 
+def mask_share(mask: Tensor, where: Tensor) -> Tensor:
+    """Share [B] of each mask's [B, H, W] mass on ``where``'s pixels; NaN where ``where`` is empty
+    (the mask the policy sees, resized and smoothed, as ``attention_on_target`` is for p)."""
+    where = where.float()
+    share = (mask * where).flatten(1).sum(1) / mask.flatten(1).sum(1).clamp_min(1e-8)
+    return torch.where((where.flatten(1) > 0).any(1), share, torch.full_like(share, float("nan")))
+
+
 def uniform_on_target(target_mask: Tensor) -> Tensor:
     """The uniform map's score [B]: the target's pixel share (NaN where the target is not visible)."""
     share = target_mask.float().mean(dim=(1, 2))

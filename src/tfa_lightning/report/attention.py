@@ -10,18 +10,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from tfa_lightning.core.commands import COMMANDS, CONTENT_INDEX
+from tfa_lightning.core.commands import COMMANDS, CONTENT_INDEX, WORD_INDEX, parse_command, words
+from tfa_lightning.core.images import unit_to_uint8
 from tfa_lightning.lit.datamodule import EpisodeDataModule
 from tfa_lightning.lit.teacher import load_teacher
-from tfa_lightning.models.attention_metrics import attention_on_target, word_retrieval
+from tfa_lightning.models.attention_metrics import attention_on_target, mask_share, word_retrieval
+from tfa_lightning.report.gorilla import image_rows
 
 METRICS = ("attention_on_target", "attention_on_lookalike", "mask_on_target", "mask_on_lookalike", "word_retrieval")
-
-
-def _mask_share(mask: torch.Tensor, where: torch.Tensor) -> torch.Tensor:
-    """Share [B] of each mask's mass on ``where``'s pixels; NaN where ``where`` is empty."""
-    share = (mask * where).flatten(1).sum(1) / mask.flatten(1).sum(1).clamp_min(1e-8)
-    return torch.where(where.flatten(1).any(1), share, torch.full_like(share, float("nan")))
 
 
 @torch.no_grad()
@@ -40,7 +36,7 @@ def per_command(teacher_ckpt: str | Path, root: str | Path, subsample: int = 3) 
         target, lookalike = batch["target_mask"].float(), batch["lookalike_mask"].float()
         values = {"attention_on_target": attention_on_target(out.p, out.grid, batch["target_mask"]),
                   "attention_on_lookalike": attention_on_target(out.p, out.grid, batch["lookalike_mask"]),
-                  "mask_on_target": _mask_share(mask, target), "mask_on_lookalike": _mask_share(mask, lookalike),
+                  "mask_on_target": mask_share(mask, target), "mask_on_lookalike": mask_share(mask, lookalike),
                   "word_retrieval": word_retrieval(out.word_logits, batch["bow"], CONTENT_INDEX).float()}
         for k in range(len(batch["frame"])):
             acc = sums.setdefault(COMMANDS[int(batch["command"][k])].name, {m: [] for m in METRICS})
@@ -62,6 +58,45 @@ def markdown(result: dict[str, dict[str, float]]) -> str:
     for label, fn in (("**min**", np.nanmin), ("**mean**", np.nanmean)):
         lines.append(f"| {label} | " + " | ".join(f"{fn([r[m] for r in result.values()]):.3f}" for m in METRICS) + " | |")
     return "\n".join(lines) + "\n"
+
+
+def _heat(values: torch.Tensor, grid: tuple[int, int], size: tuple[int, int]) -> np.ndarray:
+    """A map over the regions [B, k] as grey uint8 images [B, H, W, 3], each scaled to its own maximum."""
+    v = values.view(-1, 1, *grid)
+    v = v / v.flatten(1).amax(1).clamp_min(1e-8)[:, None, None, None]
+    v = torch.nn.functional.interpolate(v, size=size, mode="nearest")[:, 0]
+    return (v * 255).round().to(torch.uint8)[..., None].expand(-1, -1, -1, 3).numpy()
+
+
+@torch.no_grad()
+def probe_figure(teacher_ckpt: str | Path, root: str | Path, command: str, path: str | Path, n: int = 6,
+                 maps: tuple[str, ...] = ()) -> Path:
+    """Where a teacher looks for one command (``push_white_plate``): rows of validation frames, the
+    attention p, the region detector's map of each word of ``maps`` (default: the command's colour and
+    object words; teachers trained with ``mil_weight``) and the target's pixels, one column per episode."""
+    teacher = load_teacher(teacher_ckpt)
+    wanted = parse_command(command)
+    maps = maps or tuple(words(wanted.colour) + words(wanted.object))
+    dm = EpisodeDataModule(root, mode="frames", batch_size=64, subsample=3)
+    dm.setup()
+    frames, tokens, targets, seen = [], [], [], set()
+    for batch in dm.val_dataloader():
+        for i in (batch["command"] == COMMANDS.index(wanted)).nonzero().flatten().tolist():
+            if len(frames) < n and int(batch["episode"][i]) not in seen:
+                seen.add(int(batch["episode"][i]))
+                frames.append(batch["frame"][i]), tokens.append(batch["tokens"][i]), targets.append(batch["target_mask"][i])
+    if not frames:
+        raise ValueError(f"{root}: its validation split holds no episode of {command!r}")
+    frame, token = torch.stack(frames), torch.stack(tokens)
+    size = tuple(frame.shape[-2:])
+    phi, grid = teacher.net.backbone(frame)
+    out = teacher.net.attend(phi, grid, token)
+    rows = {"x": unit_to_uint8(frame), "p": _heat(out.p, grid, size)}
+    if teacher.net.detector is not None:
+        r = torch.sigmoid(teacher.net.detector(phi))
+        rows.update({f"detector: {w}": _heat(r[..., WORD_INDEX[w]], grid, size) for w in maps})
+    rows["target"] = (torch.stack(targets).to(torch.uint8) * 255)[..., None].expand(-1, -1, -1, 3).numpy()
+    return image_rows(rows, path, title=f"{wanted.sentence}: where the teacher looks (each map scaled to its maximum)")
 
 
 def ablation_markdown(results: dict[str, dict[str, dict[str, float]]]) -> str:
@@ -92,10 +127,15 @@ def main(argv: list[str] | None = None) -> None:
                         help="teacher checkpoint(s), then an episode dataset, e.g. data/push_cpu (its validation split)")
     parser.add_argument("--names", nargs="*", help="row names for several teachers (default: their run folders)")
     parser.add_argument("--subsample", type=int, default=3, help="every n-th validation frame (default 3)")
+    parser.add_argument("--probe", metavar="COMMAND", help="also draw where the (first) teacher looks for this command "
+                                                          "(e.g. push_white_plate): frames, p, detector maps, target")
+    parser.add_argument("--out", default="teacher_probe.png", help="the --probe figure (PNG)")
     args = parser.parse_args(argv)
     if len(args.paths) < 2:
         parser.error("give at least one teacher checkpoint and then the dataset")
     *ckpts, data = args.paths
+    if args.probe:
+        print(f"probe: {probe_figure(ckpts[0], data, args.probe, args.out)}")
     if len(ckpts) == 1 and not args.names:
         result = per_command(ckpts[0], data, args.subsample)
         print(markdown(result), end="")
