@@ -50,3 +50,10 @@ def test_train_step_sides_make_identical_updates():
 def test_env_step_bare_side_ends_in_the_envs_state():
     r = _run("bench_env_step.py")
     assert r["same_end_state"] and r["steps"] == 20 and len(r["ratio"]["per_round"]) == 2
+
+
+@pytest.mark.slow
+def test_denormal_sides_alternate_and_report_a_ratio():
+    r = _run("bench_denormal.py")
+    assert r["order"] == [["kept", "flushed"], ["flushed", "kept"]] and len(r["ratio"]["per_round"]) == 2
+    assert r["kept_s"]["median"] > 0 and r["flushed_s"]["median"] > 0

@@ -18,7 +18,6 @@ from pathlib import Path
 from typing import Any
 
 import lightning.pytorch as L
-import torch
 from hydra.core.hydra_config import HydraConfig
 from hydra.utils import get_class, instantiate
 from lightning.pytorch.loggers import WandbLogger
@@ -26,6 +25,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from tfa_lightning.core.checkpoints import read_checkpoint
 from tfa_lightning.core.commands import VOCAB, Command, commands_for_task, parse_command
+from tfa_lightning.core.cpu import cpu_settings
 from tfa_lightning.core.files import atomic_path, digest, json_bytes, write_json_atomic, write_text_atomic
 from tfa_lightning.lit.loggers import ContinuingCSVLogger
 from tfa_lightning.lit.mask_cache import build_mask_cache
@@ -236,7 +236,7 @@ def instantiate_callbacks(cfg: DictConfig) -> list:
 
 def train(cfg: DictConfig) -> dict[str, Any]:
     """The whole job for one config; returns the summary also written to ``summary.json``."""
-    torch.set_num_threads(int(cfg.torch_threads))
+    cpu_settings(int(cfg.torch_threads))  # and denormals flushed: trained weights otherwise slow each step ~1.5x
     out_dir = Path(HydraConfig.get().runtime.output_dir)
     commands = task_commands(cfg)  # bad words in task.commands fail here, before any work
     resume = resolve_resume(cfg, out_dir)

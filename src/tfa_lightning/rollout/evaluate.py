@@ -19,6 +19,7 @@ import numpy as np
 import torch
 
 from tfa_lightning.core.commands import COMMANDS, Command, commands_for_task, parse_command
+from tfa_lightning.core.cpu import cpu_settings
 from tfa_lightning.core.pool import WorkerPool
 from tfa_lightning.core.seeds import eval_seed
 from tfa_lightning.rollout.policies import build_policy, check_spec
@@ -124,7 +125,7 @@ _WORKER: _Worker | None = None
 
 def _init_worker(*args) -> None:
     global _WORKER
-    torch.set_num_threads(1)  # W workers on W cores; more threads only fight each other
+    cpu_settings(1)  # W workers on W cores; more threads only fight each other
     _WORKER = _Worker(*args)
 
 
@@ -143,7 +144,7 @@ def _run_job(job: Job) -> EpisodeResult:
 @contextmanager
 def _one_thread():
     before = torch.get_num_threads()
-    torch.set_num_threads(1)
+    cpu_settings(1)
     try:
         yield
     finally:
