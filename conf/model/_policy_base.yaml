@@ -18,6 +18,10 @@ use_state: false            # feed the normalised joint state to the motor net (
 # never seen at run time. A blind policy's name must end in _blind (model=tfa_blind, wo_tfa_blind), so
 # tables never mix it with the policy that reads the command.
 blind: false
+# Beyond the paper: the command also scales and shifts E's channels after every stage (FiLM), besides
+# the paper's concatenation midway (models/encoder.py). Without it the cpu-scale policies ignored the
+# command (val/command_gap ~ 0: docs/results/session6-film/).
+command_film: false
 # Sizes (REFERENCE.md, scaled by the scale group)
 image_size: ${scale.image_size}
 width: ${scale.width}

@@ -45,6 +45,7 @@ MODEL_KEYS = (
     "name", "use_generator", "use_discriminator", "use_masks", "use_prior", "use_state", "image_size", "width",
     "z_dim", "lstm_hidden", "mdn_components", "norm", "generator_command", "z_dropout", "mdn_sigma_min",
     "loss_weights", "kl_per_pixel", "optim", "epochs", "sample_actions", "res_blocks", "visual_frames", "blind",
+    "command_film",
 )  # fmt: skip
 LOSS_WEIGHTS = ("real", "fake", "noise", "gd", "rec", "prior", "motor", "fea")
 DATA_INFO_KEYS = ("vocab_size", "n_objects", "n_colours", "image_size", "joint_stats")
@@ -103,6 +104,17 @@ def _frozen_running_stats(module: torch.nn.Module):
             m.momentum = momentum
 
 
+def other_command(bow: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor] | None:
+    """For windows' commands ``bow`` [B, V]: another window's command for each ([B, V]) and which windows
+    have one (a bool [B]: some other window of the batch has a different command); None if none has."""
+    differs = (bow[:, None] != bow[None]).any(-1)  # [B, B]
+    keep = differs.any(1)
+    if not keep.any():
+        return None
+    pick = differs.float().argmax(1)  # the first window with another command
+    return bow[pick], keep
+
+
 def _class_loss(out: DiscriminatorOutput, objects: torch.Tensor, colours: torch.Tensor) -> torch.Tensor:
     """-log P_D(s | X) - log P_D(c | X), averaged over the batch."""
     return F.cross_entropy(out.object_logits, objects) + F.cross_entropy(out.colour_logits, colours)
@@ -113,6 +125,7 @@ class LitPolicy(pl.LightningModule):
         super().__init__()
         model, data_info = _plain(model, "model"), _plain(data_info, "data_info")
         model.setdefault("blind", False)  # checkpoints from before the switch read the command
+        model.setdefault("command_film", False)  # and from before FiLM, by concatenation only
         _check(model, data_info)
         self.save_hyperparameters({"model": model, "data_info": data_info})
         self.automatic_optimization = False
@@ -123,7 +136,10 @@ class LitPolicy(pl.LightningModule):
         self.blind = bool(model["blind"])
         size, width, vocab, norm = self.image_size, model["width"], int(data_info["vocab_size"]), model["norm"]
         res = int(model["res_blocks"])
-        self.encoder = Encoder(size, width, model["z_dim"], vocab, norm, stochastic=model["use_prior"], res_blocks=res)
+        self.encoder = Encoder(
+            size, width, model["z_dim"], vocab, norm, stochastic=model["use_prior"], res_blocks=res,
+            film=bool(model["command_film"]),
+        )
         self.generator = (
             Generator(size, width, model["z_dim"], vocab if model["generator_command"] else 0, model["use_masks"], norm)
             if model["use_generator"]
@@ -332,8 +348,19 @@ class LitPolicy(pl.LightningModule):
         states = batch["states"] if self.cfg["use_state"] else None
         params, _ = self.motor(mu.view(b, t, -1), joint_state=states)
         nll = params.nll(batch["targets"]).mean()
-        mse = (self.denormalise(params.mode()) - self.denormalise(batch["targets"])).pow(2).mean()
+        targets = self.denormalise(batch["targets"])
+        mse = (self.denormalise(params.mode()) - targets).pow(2).mean()
         self.log_dict({"val/motor_nll": nll, "val/action_mse": mse}, prog_bar=True, batch_size=b)
+        other = None if self.blind else other_command(batch["bow"])
+        if other is not None:
+            # Does the policy read the command? The same windows with another command's words: a policy
+            # that ignores I_c loses nothing (command_gap ~ 0); one that follows it acts for the other object.
+            keep = other[1]
+            mu_o, _ = self.encoder(frames[keep].flatten(0, 1), other[0][keep].repeat_interleave(t, 0))
+            params_o, _ = self.motor(mu_o.view(-1, t, mu_o.shape[-1]), joint_state=None if states is None else states[keep])
+            mse_o = (self.denormalise(params_o.mode()) - targets[keep]).pow(2).mean()
+            mse_k = (self.denormalise(params.mode())[keep] - targets[keep]).pow(2).mean()
+            self.log("val/command_gap", mse_o - mse_k, batch_size=int(keep.sum()))
         if self.generator is not None:
             last = torch.arange(b, device=frames.device) * t + t - 1
             x_prime, m_prime = self.generator(mu[last], bow[last])

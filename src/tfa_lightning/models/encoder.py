@@ -7,6 +7,14 @@ the feature map after the second stage and joins it as extra channels, as the
 authors' code did with its object/colour one-hots. Two linear heads give mu and
 log-variance; z is drawn by reparameterisation.
 
+``film=True`` (beyond the paper) also lets the command scale and shift every
+channel after each of the four stages (FiLM, Perez et al. 2018): h * (1 + gamma(I_c))
++ beta(I_c), gamma and beta starting at zero. With the concatenation alone the
+trained cpu-scale policies ignored the command (validation action error with
+another push command's words in place of the true ones: 0.00300 vs 0.00296 rad^2;
+docs/results/session6-film/); a multiplicative path lets the command select the
+channels of its object's colour and shape before the map is flattened.
+
 Normalisation is BatchNorm by default (the paper's): the encoder sees every
 frame of a batch of windows (B * T = 256 at the cpu scale), so its statistics
 are stable. ``norm="group"`` swaps in GroupNorm for runs with tiny batches,
@@ -102,6 +110,7 @@ class Encoder(nn.Module):
         norm: str = "batch",
         stochastic: bool = True,
         res_blocks: int = 1,
+        film: bool = False,
     ) -> None:
         super().__init__()
         side = feature_size(image_size)
@@ -115,10 +124,33 @@ class Encoder(nn.Module):
             *(ResidualBlock(8 * w, norm, act) for _ in range(res_blocks)),
             nn.Flatten(),
         )
+        # FiLM after each stage: low[0], low[1], and the last module of each of high's two stages
+        self.film_after = {("low", 0): 0, ("low", 1): 1, ("high", res_blocks): 2, ("high", 2 * res_blocks + 1): 3}
+        self.film = nn.ModuleList(FiLM(vocab_size, c) for c in (w, 2 * w, 4 * w, 8 * w)) if film else None
         self.mu = nn.Linear(8 * w * side * side, z_dim)
         self.logvar = nn.Linear(8 * w * side * side, z_dim) if stochastic else None
 
     def forward(self, x: torch.Tensor, bow: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
-        h = self.low(x)
-        h = self.high(torch.cat([h, tile(bow, h)], dim=1))
+        h = x
+        for part in ("low", "high"):
+            if part == "high":
+                h = torch.cat([h, tile(bow, h)], dim=1)
+            for i, layer in enumerate(getattr(self, part)):
+                h = layer(h)
+                if self.film is not None and (part, i) in self.film_after:
+                    h = self.film[self.film_after[(part, i)]](h, bow)
         return self.mu(h), (self.logvar(h) if self.logvar is not None else None)
+
+
+class FiLM(nn.Module):
+    """h * (1 + gamma(I_c)) + beta(I_c) per channel; zero-initialised, so it starts as the identity."""
+
+    def __init__(self, vocab_size: int, channels: int) -> None:
+        super().__init__()
+        self.linear = nn.Linear(vocab_size, 2 * channels)
+        nn.init.zeros_(self.linear.weight)
+        nn.init.zeros_(self.linear.bias)
+
+    def forward(self, h: torch.Tensor, bow: torch.Tensor) -> torch.Tensor:
+        gamma, beta = self.linear(bow).chunk(2, dim=-1)
+        return h * (1 + gamma[:, :, None, None]) + beta[:, :, None, None]
