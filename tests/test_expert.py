@@ -81,5 +81,9 @@ def test_blind_expert_acts_on_a_random_candidate(env):
     assert set(goals) == {True, False}, "over 40 scenes the blind expert both hits and misses the target"
     hit = run_episode(env, ScriptedExpert(env, blind=True), push, goals[True])
     assert hit.success
+    assert hit.record() | {"moved": [], "rival_moved": False, "reached": True, "task_done": True} == hit.record()
     miss = run_episode(env, ScriptedExpert(env, blind=True), push, goals[False])
     assert not miss.success and not miss.lenient_success and miss.failure == "wrong_object"
+    # The record tells a command not followed (a rival pushed, the target never touched) from a knock.
+    rec = miss.record()
+    assert rec["rival_moved"] and rec["moved"] and not rec["task_done"]

@@ -212,3 +212,18 @@ def test_mcnemar_exact():
     with pytest.raises(ValueError, match="equal lengths"):
         tables.mcnemar([True], [True, False])
     assert range_of(_rec(commands_for_task("pick")[0].sentence, 3, True)["seed"]) == "test"
+
+
+def test_the_failure_table_counts_rivals_moved():
+    """Of the wrong_object failures, those that moved an object the command could have named (the command
+    not followed) are counted apart from bystanders knocked; records from before the field show "?"."""
+    push = commands_for_task("push")[0].sentence
+    recs = [_rec(push, 1, True), _rec(push, 2, False, "wrong_object"), _rec(push, 3, False, "wrong_object")]
+    recs[1]["rival_moved"], recs[2]["rival_moved"], recs[0]["rival_moved"] = True, False, False
+    payload = {"meta": {"method": "tfa"}, "protocols": {"benign": {"episodes": recs, "aggregate": tables.aggregate(recs)}}}
+    table = tables.markdown(tables.table_rows(payload))
+    assert "| never_reached | not_done | not_home | wrong_object | rival | not fired |" in table
+    assert "| benign | tfa | 0 | 0 | 0 | 2 | 1 | 0 |" in table
+    for r in recs:
+        del r["rival_moved"]
+    assert "| benign | tfa | 0 | 0 | 0 | 2 | ? | 0 |" in tables.markdown(tables.table_rows(payload))

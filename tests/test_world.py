@@ -187,7 +187,9 @@ def test_moving_a_distractor_counts_as_wrong_object_and_success_is_strict(world)
     pos = world.position(d.uid)
     world.bc.resetBasePositionAndOrientation(d.uid, [pos[0], pos[1] + 0.08, pos[2]], [0, 0, 0, 1])
     world.apply_action(world.home_state)
-    assert world.evaluate()["wrong_object"]
+    ev = world.evaluate()
+    assert ev["wrong_object"] and ev["moved"] == [f"{d.colour} {d.name}"]
+    assert ev["rival_moved"] == any(d is c for c in world.candidates)  # a rival: the command could name it
     world.bc.resetBasePositionAndOrientation(d.uid, pos.tolist(), [0, 0, 0, 1])
     world.apply_action(world.home_state)
     assert world.evaluate()["wrong_object"], "wrong_object is latched for the episode"

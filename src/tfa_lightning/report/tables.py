@@ -236,13 +236,23 @@ def markdown(rows: Sequence[dict[str, Any]]) -> str:
             + " | ".join(_fmt(row["cells"].get(c)) for c in cols)
             + f" | {_fmt(mean['lenient'] if mean else None)} |"
         )
-    # Failure phases of the counted episodes; "not fired": episodes of a disturbance protocol none struck.
-    heads = [*FAILURE_PHASES, "not fired"]
+    # Failure phases of the counted episodes; "rival": the wrong_object failures that moved an object the
+    # command could have named (the command not followed, not a bystander knocked); "not fired": episodes
+    # of a disturbance protocol none struck.
+    heads = [*FAILURE_PHASES, "rival", "not fired"]
     lines += ["", "| condition | method | " + " | ".join(heads) + " |", "|---|---|" + "---|" * len(heads)]
     for row in rows:
-        counts = [row["failures"][p] for p in FAILURE_PHASES] + [row["not_fired"]]
+        counts = [row["failures"][p] for p in FAILURE_PHASES] + [_rivals(row), row["not_fired"]]
         lines.append(f"| {row['condition']} | {row['method']} | " + " | ".join(map(str, counts)) + " |")
     return "\n".join(lines) + "\n"
+
+
+def _rivals(row: dict[str, Any]) -> int | str:
+    """wrong_object failures of a row's episodes that moved a rival; "?" for records from before the field."""
+    records = [r for rep in row.get("replicates") or [row] for r in rep.get("records") or []]
+    if not any("rival_moved" in r for r in records):
+        return "?"
+    return sum(bool(r.get("rival_moved")) for r in records if not r["success"] and r["failure"] == "wrong_object")
 
 
 def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:

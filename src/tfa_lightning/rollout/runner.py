@@ -53,6 +53,12 @@ class EpisodeResult:
             "failure": self.failure,
             "disturbances": self.disturbances,  # every strike: kind, step, going_well (sim/disturbances.py)
             "disturbed": bool(self.disturbances),
+            # where it went: the target ever reached / its task ever done, the other objects it moved, and
+            # whether one of those could have been the named object (a rival: the command not followed)
+            "reached": bool(self.info.get("ever_reached")),
+            "task_done": bool(self.info.get("ever_task_done")),
+            "moved": list(self.info.get("moved", [])),
+            "rival_moved": bool(self.info.get("rival_moved")),
         }
 
 

@@ -120,6 +120,7 @@ class TabletopWorld:
         self.ghosts: set[int] = set()
         self._grasp: tuple[int, int] | None = None  # (constraint id, object uid)
         self._wrong = False
+        self._moved: dict[str, bool] = {}  # others moved so far: "colour name" -> a candidate (a rival target)?
         self.steps = 0
 
     # ----------------------------------------------------------------- scene
@@ -146,6 +147,7 @@ class TabletopWorld:
         self.robot.reset()
         self.command, self.seed = command, int(seed)
         self._grasp, self._wrong, self.ghosts, self.steps = None, False, set(), 0
+        self._moved = {}
         rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0]))
         keys, n_strip, candidates = draw_objects(command, rng, self.n_distractors, self.push_crowding, self.lookalike)
         poses = place_objects(command, keys, n_strip, rng)
@@ -214,10 +216,12 @@ class TabletopWorld:
         return self._pinched(uid) and self.position(uid)[2] > TABLE_Z + 0.01
 
     def _distractor_disturbed(self) -> bool:
+        """Whether another object is moved more than ``WRONG_MOVE`` (or held) now; each one is remembered in
+        ``_moved`` with whether the command could have named it (a rival) or not (a bystander)."""
         for d in self.distractors:
             if np.linalg.norm(self.position(d.uid)[:2] - d.start[:2]) > WRONG_MOVE or self.held(d.uid):
-                return True
-        return False
+                self._moved.setdefault(f"{d.colour} {d.name}", any(d is c for c in self.candidates))
+        return bool(self._moved)
 
     # ---------------------------------------------------------- observation
     def render(self) -> tuple[np.ndarray, np.ndarray]:
@@ -291,6 +295,8 @@ class TabletopWorld:
             "at_home": at_home,
             "reached": bool(reached),
             "wrong_object": bool(self._wrong),
+            "moved": sorted(self._moved),  # the other objects moved so far
+            "rival_moved": any(self._moved.values()),  # one of them could have been the named object
             "phase": phase,
         }
 

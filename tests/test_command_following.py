@@ -1,0 +1,81 @@
+"""The policy reads the command: FiLM conditioning of E and the val/command_gap metric.
+
+The learning test uses windows in which only the command tells which of two squares the joint
+targets follow (the push benchmark's difficulty in miniature): a policy that ignores I_c can at best
+average the two, one that reads it acts for the named square, and ``val/command_gap`` (the action
+error with another command's words) tells them apart.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from test_policy import DATA_INFO, SIZE, T, model_config, trainer
+from torch.utils.data import DataLoader
+
+from tfa_lightning.core.commands import COMMANDS
+from tfa_lightning.lit.policy import LitPolicy, other_command
+from tfa_lightning.models.encoder import Encoder
+
+PUSH = COMMANDS[6:10]
+COLOURS = np.array([[0.9, -0.8, -0.8], [-0.8, 0.9, -0.8], [-0.8, -0.8, 0.9], [0.9, 0.9, -0.8]], np.float32)
+
+
+def two_squares(n: int, seed: int) -> list[dict[str, torch.Tensor]]:
+    """Windows with the named square and another command's square; the targets follow the named one."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(n):
+        k = i % 4
+        j = (k + 1 + rng.integers(3)) % 4
+        frames = np.full((T, 3, SIZE, SIZE), -0.6, np.float32)
+        targets = np.zeros((T, 8), np.float32)
+        (y0, x0), (y1, x1) = rng.integers(1, SIZE - 9, size=(2, 2))
+        for t in range(T):
+            frames[t, :, y1 : y1 + 8, x1 : x1 + 8] = COLOURS[j][:, None, None]
+            frames[t, :, y0 : y0 + 8, x0 : x0 + 8] = COLOURS[k][:, None, None]
+            targets[t] = np.tanh(np.array([x0, y0, x0 - y0, x0 + y0, -x0, y0 / 2, x0 / 2, t]) / 8.0 - 1.0)
+        c = PUSH[k]
+        out.append({
+            "frames": torch.from_numpy(frames), "bow": torch.from_numpy(c.bag_of_words()),
+            "object": torch.tensor(c.object_id), "colour": torch.tensor(c.colour_id),
+            "states": torch.from_numpy(np.roll(targets, 1, axis=0)), "targets": torch.from_numpy(targets),
+        })  # fmt: skip
+    return out
+
+
+def test_film_starts_as_the_identity():
+    """With FiLM's layers at their zero init, E(x, I_c) is the paper's encoder with the same weights."""
+    torch.manual_seed(0)
+    plain, film = Encoder(SIZE, 8, 16, 20, res_blocks=1), Encoder(SIZE, 8, 16, 20, res_blocks=1, film=True)
+    missing, unexpected = film.load_state_dict(plain.state_dict(), strict=False)
+    assert not unexpected and missing and all(k.startswith("film.") for k in missing)
+    plain.eval(), film.eval()
+    x, bow = torch.randn(3, 3, SIZE, SIZE), torch.rand(3, 20)
+    torch.testing.assert_close(film(x, bow), plain(x, bow))
+    with torch.no_grad():
+        film.film[2].linear.bias[0] = 1.0  # once trained, the command scales a channel
+    assert not torch.allclose(film(x, bow)[0], plain(x, bow)[0])
+
+
+def test_other_command_gives_each_window_a_different_command():
+    bow = torch.stack([torch.from_numpy(c.bag_of_words()) for c in (PUSH[0], PUSH[0], PUSH[1])])
+    other, keep = other_command(bow)
+    assert keep.all() and all(not torch.equal(o, b) for o, b in zip(other, bow))
+    assert other_command(bow[:2]) is None  # one command in the batch: nothing to swap
+
+
+@pytest.mark.slow
+def test_a_trained_policy_acts_for_the_named_square():
+    """Trained on windows where only the command tells which square to follow, the FiLM policy's actions
+    depend on the command: another command's words more than double its validation action error."""
+    torch.manual_seed(0)
+    module = LitPolicy(model_config("just_encoder", command_film=True, z_dropout=0.0), DATA_INFO)
+    train = DataLoader(two_squares(192, 0), batch_size=16, shuffle=True, generator=torch.Generator().manual_seed(0))
+    val = DataLoader(two_squares(64, 1), batch_size=32)
+    tr = trainer(max_epochs=50)
+    tr.fit(module, train, val)
+    metrics = tr.callback_metrics
+    mse, gap = float(metrics["val/action_mse"]), float(metrics["val/command_gap"])
+    assert gap > mse, f"the command barely matters: action error {mse:.4f}, with another command +{gap:.4f}"
