@@ -150,7 +150,8 @@ def test_vae_gan_losses_are_the_papers_equations():
     """Each term of L_D and L_G (eqs. 7-14) against a direct computation from E, G, D and the motor net."""
     torch.manual_seed(0)
     cfg = model_config("tfa")
-    weights = {"real": 0.5, "fake": 2.0, "noise": 0.3, "gd": 0.1, "rec": 1.5, "prior": 0.25, "motor": 0.7, "fea": 0.2}
+    weights = {"real": 0.5, "fake": 2.0, "noise": 0.3, "gd": 0.1, "rec": 1.5, "rec_masked": 40.0, "prior": 0.25,
+               "motor": 0.7, "fea": 0.2}
     cfg["loss_weights"] = weights
     module = LitPolicy(cfg, DATA_INFO).eval()  # BatchNorm on running statistics and z = mu: repeatable calls
     batch = _batch()
@@ -187,7 +188,7 @@ def test_vae_gan_losses_are_the_papers_equations():
             "fea": ((D(x, "full").features - D(x_prime, "full").features) ** 2).mean()
             + ((D(m, "masked").features - D(m_prime, "masked").features) ** 2).mean(),  # eq. 11
             "prior": (0.5 * (mu**2 + logvar.exp() - 1 - logvar)).sum(1).mean() / (3 * SIZE * SIZE),  # eq. 12
-            "rec": ((x_prime - x) ** 2).mean() + ((m_prime - m) ** 2).mean(),  # eq. 13
+            "rec": ((x_prime - x) ** 2).mean() + 40.0 * ((m_prime - m) ** 2).mean(),  # eq. 13, the m term weighted
             "motor": -mixture.log_prob(batch["targets"]).mean(),  # eq. 14
         }
     for term, value in expected.items():

@@ -7,6 +7,7 @@ name: cpu
 policy:
   lr: 3.0e-4              # Adam, E/G/motor and D: fewer updates fit the CPU budget than the authors' 1e-4 assumes
   scheduler: cosine       # decay to 0 over the policy epochs: the last epochs settle instead of jumping
+  rec_masked: 1.0         # weight of ||m' - m||^2 inside L_rec (the paper's: 1)
   gd_weight: 0.1          # L_GD weight: D wins early at this size; the saturated L_GD (~30) then gives E
                           # more gradient than L_motor (50 : 40); at 0.1 the motor term leads (docs/STATUS.md)
   visual_frames: 2        # frames per window that G and D see (E and the motor see all)

@@ -4,6 +4,7 @@ name: tiny
 policy:
   lr: 1.0e-4
   scheduler: none
+  rec_masked: 1.0         # weight of ||m' - m||^2 inside L_rec (the paper's: 1)
   gd_weight: 1.0
   visual_frames: null
   res_blocks: 1

@@ -44,6 +44,7 @@ loss_weights:
   noise: 1.0
   gd: ${experiment.policy.gd_weight}   # experiment
   rec: 1.0
+  rec_masked: ${experiment.policy.rec_masked}  # experiment: weight of the ||m' - m||^2 term inside L_rec (paper: 1)
   prior: 0.0167             # 1/60: with kl_per_pixel this is the authors' KL / (H*W*3*60)
   motor: 1.0
   fea: 0.0                  # feature matching on f_D: available, off as in the paper's L_G

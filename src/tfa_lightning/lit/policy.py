@@ -47,7 +47,7 @@ MODEL_KEYS = (
     "loss_weights", "kl_per_pixel", "optim", "epochs", "sample_actions", "res_blocks", "visual_frames", "blind",
     "command_film",
 )  # fmt: skip
-LOSS_WEIGHTS = ("real", "fake", "noise", "gd", "rec", "prior", "motor", "fea")
+LOSS_WEIGHTS = ("real", "fake", "noise", "gd", "rec", "rec_masked", "prior", "motor", "fea")
 DATA_INFO_KEYS = ("vocab_size", "n_objects", "n_colours", "image_size", "joint_stats")
 
 
@@ -126,6 +126,7 @@ class LitPolicy(pl.LightningModule):
         model, data_info = _plain(model, "model"), _plain(data_info, "data_info")
         model.setdefault("blind", False)  # checkpoints from before the switch read the command
         model.setdefault("command_film", False)  # and from before FiLM, by concatenation only
+        model["loss_weights"].setdefault("rec_masked", 1.0)  # and from before the m term had its own weight
         _check(model, data_info)
         self.save_hyperparameters({"model": model, "data_info": data_info})
         self.automatic_optimization = False
@@ -250,11 +251,16 @@ class LitPolicy(pl.LightningModule):
             kl = (-0.5 * (1 + logvar - mu.pow(2) - logvar.exp())).sum(-1).mean()
             losses["prior"] = kl / inp["x"][0].numel() if self.cfg["kl_per_pixel"] else kl
         if self.generator is not None:
-            # eq. 13, L_rec: ||x' - x||^2 + ||m' - m||^2 (per pixel; the m term with the masked branch)
-            losses["rec"] = sum(F.mse_loss(prime, real) for _, real, prime in self._heads(inp, fwd, "prime"))
+            # eq. 13, L_rec: ||x' - x||^2 + ||m' - m||^2 (per pixel; the m term with the masked branch, weighted
+            # by rec_masked inside L_rec: the target covers ~0.4% of a 64 x 64 frame, so at weight 1 an empty m'
+            # costs almost nothing and G learnt to draw none)
+            losses["rec"] = sum(
+                F.mse_loss(prime, real) * (self.weights["rec_masked"] if kind == "masked" else 1.0)
+                for kind, real, prime in self._heads(inp, fwd, "prime")
+            )
         if self.discriminator is not None:
             losses.update(self._adversarial(inp, fwd))
-        losses["g"] = sum(self.weights[k] * v for k, v in losses.items())
+        losses["g"] = sum(self.weights[k] * v for k, v in losses.items())  # rec_masked is inside L_rec
         return losses
 
     def _adversarial(self, inp: dict[str, Any], fwd: dict[str, Any]) -> dict[str, torch.Tensor]:
