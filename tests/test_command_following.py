@@ -79,3 +79,30 @@ def test_a_trained_policy_acts_for_the_named_square():
     metrics = tr.callback_metrics
     mse, gap = float(metrics["val/action_mse"]), float(metrics["val/command_gap"])
     assert gap > mse, f"the command barely matters: action error {mse:.4f}, with another command +{gap:.4f}"
+
+
+def test_the_command_gap_report_on_real_windows(push_dataset, tmp_path, capsys):
+    """report.command_gap on a real dataset's validation windows: a blind policy's gap is exactly zero,
+    the same weights reading the command have one; a missing file or a name too many is a clear error."""
+    from tfa_lightning.report import command_gap as report
+
+    torch.manual_seed(0)
+    module = LitPolicy(model_config("tfa", command_film=True), DATA_INFO)
+    with torch.no_grad():  # a FiLM layer that has learnt something
+        module.encoder.film[1].linear.weight.normal_(0, 0.5)
+    blind = LitPolicy(model_config("tfa_blind", command_film=True), DATA_INFO)
+    blind.load_state_dict(module.state_dict())  # the same weights, the command replaced by a constant
+    paths = {"tfa": tmp_path / "tfa.ckpt", "tfa_blind": tmp_path / "tfa_blind.ckpt"}
+    for name, m in (("tfa", module), ("tfa_blind", blind)):
+        torch.save({"state_dict": m.state_dict(), "hyper_parameters": dict(m.hparams)}, paths[name])
+    blind, reading = (report.command_gap(paths[n], push_dataset, window=4) for n in ("tfa_blind", "tfa"))
+    assert blind["windows"] == reading["windows"] > 0
+    assert blind["gap"] == 0.0 and blind["true"] > 0
+    assert reading["gap"] != 0.0 and reading["gap"] == pytest.approx(reading["other"] - reading["true"])
+    report.main([str(push_dataset), str(paths["tfa"]), "--names", "reading", "--window", "4"])
+    assert "| reading | " in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        report.main([str(push_dataset), str(paths["tfa"]), "--names", "a", "b"])
+    assert "--names gives 2 names for 1 checkpoints" in capsys.readouterr().err
+    with pytest.raises(FileNotFoundError, match="CKPT=.*nope.ckpt does not exist"):
+        report.command_gap(tmp_path / "nope.ckpt", push_dataset)

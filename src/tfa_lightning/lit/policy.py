@@ -28,6 +28,7 @@ from __future__ import annotations
 import contextlib
 import copy
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import lightning.pytorch as pl
@@ -35,6 +36,7 @@ import torch
 import torch.nn.functional as F
 from omegaconf import DictConfig, OmegaConf
 
+from tfa_lightning.core.checkpoints import read_checkpoint
 from tfa_lightning.models.discriminator import Discriminator, DiscriminatorOutput
 from tfa_lightning.models.encoder import Encoder, reparameterize
 from tfa_lightning.models.generator import Generator
@@ -354,19 +356,15 @@ class LitPolicy(pl.LightningModule):
         states = batch["states"] if self.cfg["use_state"] else None
         params, _ = self.motor(mu.view(b, t, -1), joint_state=states)
         nll = params.nll(batch["targets"]).mean()
-        targets = self.denormalise(batch["targets"])
-        mse = (self.denormalise(params.mode()) - targets).pow(2).mean()
-        self.log_dict({"val/motor_nll": nll, "val/action_mse": mse}, prog_bar=True, batch_size=b)
+        mse = self.action_error(params, batch["targets"])
+        self.log_dict({"val/motor_nll": nll, "val/action_mse": mse.mean()}, prog_bar=True, batch_size=b)
         other = None if self.blind else other_command(batch["bow"])
         if other is not None:
             # Does the policy read the command? The same windows with another command's words: a policy
             # that ignores I_c loses nothing (command_gap ~ 0); one that follows it acts for the other object.
-            keep = other[1]
-            mu_o, _ = self.encoder(frames[keep].flatten(0, 1), other[0][keep].repeat_interleave(t, 0))
-            params_o, _ = self.motor(mu_o.view(-1, t, mu_o.shape[-1]), joint_state=None if states is None else states[keep])
-            mse_o = (self.denormalise(params_o.mode()) - targets[keep]).pow(2).mean()
-            mse_k = (self.denormalise(params.mode())[keep] - targets[keep]).pow(2).mean()
-            self.log("val/command_gap", mse_o - mse_k, batch_size=int(keep.sum()))
+            bow_o, keep = other
+            swapped = self.action_error(self.motor_params(frames[keep], bow_o[keep], batch, keep), batch["targets"][keep])
+            self.log("val/command_gap", (swapped - mse[keep]).mean(), batch_size=int(keep.sum()))
         if self.generator is not None:
             last = torch.arange(b, device=frames.device) * t + t - 1
             x_prime, m_prime = self.generator(mu[last], bow[last])
@@ -375,6 +373,22 @@ class LitPolicy(pl.LightningModule):
             self.log_dict({f"val/{k}": v for k, v in rec.items()}, batch_size=b)
 
     # ---- helpers for figures and the agent ----
+
+    def motor_params(self, frames: torch.Tensor, bow: torch.Tensor, batch: Mapping[str, torch.Tensor],
+                     keep: torch.Tensor | None = None) -> Any:
+        """The motor net's MDN over windows ``frames`` [B, T, ...] under the command words ``bow`` [B, V]
+        (z = mu; ``keep`` selects the batch's joint states for use_state models)."""
+        b, t = frames.shape[:2]
+        mu, _ = self.encoder(frames.flatten(0, 1), self.command_input(bow).repeat_interleave(t, 0))
+        states = None
+        if self.cfg["use_state"]:
+            states = batch["states"] if keep is None else batch["states"][keep]
+        return self.motor(mu.view(b, t, -1), joint_state=states)[0]
+
+    def action_error(self, params: Any, targets: torch.Tensor) -> torch.Tensor:
+        """Squared error of the MDN's mode against the expert's targets, denormalised (rad; gripper in
+        [0, 1]), averaged per window: [B]."""
+        return (self.denormalise(params.mode()) - self.denormalise(targets)).pow(2).flatten(1).mean(1)
 
     def denormalise(self, joints: torch.Tensor) -> torch.Tensor:
         return joints * self.joint_std + self.joint_mean
@@ -399,3 +413,13 @@ class LitPolicy(pl.LightningModule):
             return self.generator(mu, bow)
         finally:
             self.train(was_training)
+
+
+def load_policy(path: str | Path, flag: str = "ckpt") -> LitPolicy:
+    """The LitPolicy saved in ``path``, rebuilt from its own hyper-parameters (eval mode); a clear error
+    naming ``flag`` before any work when the file is missing, unreadable or another kind (a teacher)."""
+    ckpt = read_checkpoint(path, "policy", flag=flag)
+    hparams = ckpt["hyper_parameters"]
+    module = LitPolicy(model=hparams["model"], data_info=hparams["data_info"])
+    module.load_state_dict(ckpt["state_dict"])
+    return module.eval()

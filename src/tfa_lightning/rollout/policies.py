@@ -24,7 +24,7 @@ import numpy as np
 
 from tfa_lightning.core.checkpoints import read_checkpoint
 from tfa_lightning.core.commands import Command
-from tfa_lightning.lit.policy import LitPolicy
+from tfa_lightning.lit.policy import load_policy as load_policy_checkpoint  # re-exported: eval.py, tests
 from tfa_lightning.rollout.agent import PolicyAgent, agent_from_spec
 from tfa_lightning.sim.expert import ScriptedExpert
 
@@ -93,15 +93,6 @@ def policy_model(spec: dict[str, Any]) -> dict[str, Any] | None:
     if spec["kind"] == "agent_spec":
         return spec["spec"]["hparams"]["model"]
     return None
-
-
-def load_policy_checkpoint(path: str | Path):
-    """The LitPolicy saved in ``path``, rebuilt from its own hyper-parameters (eval mode)."""
-    ckpt = read_policy_checkpoint(path)
-    hparams = ckpt["hyper_parameters"]
-    module = LitPolicy(model=hparams["model"], data_info=hparams["data_info"])
-    module.load_state_dict(ckpt["state_dict"])
-    return module.eval()
 
 
 def check_spec(spec: dict[str, Any]) -> dict[str, Any]:

@@ -1,0 +1,78 @@
+"""Does a trained policy read its command? ``python -m tfa_lightning.report.command_gap DATA CKPT [CKPT ...]``.
+
+On the dataset's validation windows, the action error of each policy (the MDN mode against the
+expert's targets, rad^2, ``LitPolicy.action_error``) with the true command and with the words of the
+next command of the same task in its place. A policy that ignores I_c scores the same under both
+(the gap is ~0); one that follows it acts for the other object and its error rises. The same figure
+is logged every validation epoch as ``val/command_gap`` (there against another window's command).
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+from pathlib import Path
+
+import torch
+
+from tfa_lightning.core.commands import COMMANDS, commands_for_task
+from tfa_lightning.lit.datamodule import EpisodeDataModule
+from tfa_lightning.lit.policy import load_policy
+
+
+def next_command_bow(bow: torch.Tensor) -> torch.Tensor:
+    """For each window's command words [B, V], the words of the next command of its task (cyclic)."""
+    out = []
+    for row in bow:
+        command = next(c for c in COMMANDS if torch.equal(torch.from_numpy(c.bag_of_words()), row))
+        same_task = list(commands_for_task(command.task))
+        out.append(torch.from_numpy(same_task[(same_task.index(command) + 1) % len(same_task)].bag_of_words()))
+    return torch.stack(out)
+
+
+@torch.no_grad()
+def command_gap(ckpt: str | Path, data: str | Path, window: int = 16, subsample: int = 1) -> dict[str, float]:
+    """Mean validation action error with the true command and with the next one's words, and their gap."""
+    module = load_policy(ckpt, flag="CKPT")
+    offset = int(module.hparams["data_info"].get("target_offset", 1))
+    dm = EpisodeDataModule(data, mode="windows", batch_size=32, window=window, subsample=subsample,
+                           target_offset=offset)
+    dm.setup()
+    true, other, n = 0.0, 0.0, 0
+    for batch in dm.val_dataloader():
+        frames, targets = batch["frames"], batch["targets"]
+        true += module.action_error(module.motor_params(frames, batch["bow"], batch), targets).sum().item()
+        swapped = module.motor_params(frames, next_command_bow(batch["bow"]), batch)
+        other += module.action_error(swapped, targets).sum().item()
+        n += len(frames)
+    if not n:
+        raise ValueError(f"{data}: the validation split has no windows of {window} steps")
+    return {"true": true / n, "other": other / n, "gap": (other - true) / n, "windows": n}
+
+
+def markdown(rows: dict[str, dict[str, float]]) -> str:
+    lines = ["| policy | action error, true command (rad²) | with the next command's words | gap | windows |",
+             "|---|---|---|---|---|"]
+    for name, r in rows.items():
+        lines.append(f"| {name} | {r['true']:.5f} | {r['other']:.5f} | {r['gap']:+.5f} | {r['windows']} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("data", help="an episode dataset (data/<task>_<scale>): its validation split is used")
+    parser.add_argument("ckpts", nargs="+", help="policy checkpoints")
+    parser.add_argument("--names", nargs="*", help="a row name per checkpoint (default: the run folder's name)")
+    parser.add_argument("--window", type=int, default=16)
+    parser.add_argument("--subsample", type=int, default=1)
+    args = parser.parse_args(argv)
+    names = args.names or [Path(c).resolve().parent.parent.name for c in args.ckpts]
+    if len(names) != len(args.ckpts):
+        parser.error(f"--names gives {len(names)} names for {len(args.ckpts)} checkpoints")
+    torch.set_num_threads(max(1, torch.get_num_threads()))
+    print(markdown({n: command_gap(c, args.data, args.window, args.subsample) for n, c in zip(names, args.ckpts)}),
+          end="")
+
+
+if __name__ == "__main__":
+    main()
