@@ -7,7 +7,14 @@ name: cpu
 policy:
   lr: 3.0e-4              # Adam, E/G/motor and D: fewer updates fit the CPU budget than the authors' 1e-4 assumes
   scheduler: cosine       # decay to 0 over the policy epochs: the last epochs settle instead of jumping
-  rec_masked: 1.0         # weight of ||m' - m||^2 inside L_rec (the paper's: 1)
+  # G must rebuild x and m, not fool D (docs/results/session6-policy/): L_rec is a per-pixel mean (~0.05),
+  # L_GD at 0.1 saturates near 30 x 0.1, so at weight 1 G drew textures that fool D (x' PSNR 14 dB,
+  # below a mean frame's 17). At 30 x' follows the arm from epoch 0, and TFA's validation rollouts
+  # went 6 -> 13 of 32 at epoch 9 (with the two settings below).
+  rec_weight: 30.0        # L_rec weight (paper: 1)
+  rec_masked: 10.0        # ||m' - m||^2 inside L_rec (paper: 1): the target covers ~0.4% of a 64 x 64 frame
+  generator_command: false  # G draws from z alone (paper's code: I_c midway in G), so z, not G, must
+                            # carry which object m' holds: the masked branch then makes E read the command
   gd_weight: 0.1          # L_GD weight: D wins early at this size; the saturated L_GD (~30) then gives E
                           # more gradient than L_motor (50 : 40); at 0.1 the motor term leads (docs/STATUS.md)
   visual_frames: 2        # frames per window that G and D see (E and the motor see all)

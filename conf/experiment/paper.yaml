@@ -5,7 +5,9 @@ name: paper
 policy:
   lr: 1.0e-4              # Adam, E/G/motor and D
   scheduler: none         # constant learning rate
+  rec_weight: 1.0         # L_rec
   rec_masked: 1.0         # weight of ||m' - m||^2 inside L_rec (the paper's: 1)
+  generator_command: true # I_c concatenated midway in G, as the authors' code
   gd_weight: 1.0          # L_G = L_GD + L_rec + L_prior + L_motor, as written
   visual_frames: null     # G and D see every frame of a window
   res_blocks: 1           # residual blocks after each deep stage of E and D

@@ -4,7 +4,9 @@ name: tiny
 policy:
   lr: 1.0e-4
   scheduler: none
+  rec_weight: 1.0         # L_rec
   rec_masked: 1.0         # weight of ||m' - m||^2 inside L_rec (the paper's: 1)
+  generator_command: true # I_c concatenated midway in G, as the authors' code
   gd_weight: 1.0
   visual_frames: null
   res_blocks: 1

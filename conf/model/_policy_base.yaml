@@ -33,7 +33,7 @@ res_blocks: ${experiment.policy.res_blocks}        # experiment: residual blocks
 # experiment: frames per window that G and D see (L_rec, L_D, L_GD, L_fea); E and the motor see all.
 # null = all (the paper); a few cut G/D cost by T/visual_frames (an unbiased estimate of the same losses).
 visual_frames: ${experiment.policy.visual_frames}
-generator_command: true     # I_c concatenated midway in G, as the authors' code
+generator_command: ${experiment.policy.generator_command}  # experiment: I_c concatenated midway in G (the authors' code)
 z_dropout: 0.5
 mdn_sigma_min: 1.0e-3       # floor on MDN sigma (normalised joint units)
 # L_D = real*L_real + fake*L_fake + noise*L_noise (eqs. 7-9)
@@ -43,7 +43,7 @@ loss_weights:
   fake: 1.0
   noise: 1.0
   gd: ${experiment.policy.gd_weight}   # experiment
-  rec: 1.0
+  rec: ${experiment.policy.rec_weight}                # experiment: L_rec weight (paper: 1)
   rec_masked: ${experiment.policy.rec_masked}  # experiment: weight of the ||m' - m||^2 term inside L_rec (paper: 1)
   prior: 0.0167             # 1/60: with kl_per_pixel this is the authors' KL / (H*W*3*60)
   motor: 1.0
