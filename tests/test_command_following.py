@@ -99,6 +99,8 @@ def test_the_command_gap_report_on_real_windows(push_dataset, tmp_path, capsys):
     assert blind["windows"] == reading["windows"] > 0
     assert blind["gap"] == 0.0 and blind["true"] > 0
     assert reading["gap"] != 0.0 and reading["gap"] == pytest.approx(reading["other"] - reading["true"])
+    first = report.command_gap(paths["tfa"], push_dataset, window=4, first=True)
+    assert 0 < first["windows"] < reading["windows"]  # one window per validation episode
     report.main([str(push_dataset), str(paths["tfa"]), "--names", "reading", "--window", "4"])
     assert "| reading | " in capsys.readouterr().out
     with pytest.raises(SystemExit):

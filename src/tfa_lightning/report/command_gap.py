@@ -31,13 +31,18 @@ def next_command_bow(bow: torch.Tensor) -> torch.Tensor:
 
 
 @torch.no_grad()
-def command_gap(ckpt: str | Path, data: str | Path, window: int = 16, subsample: int = 1) -> dict[str, float]:
-    """Mean validation action error with the true command and with the next one's words, and their gap."""
+def command_gap(ckpt: str | Path, data: str | Path, window: int = 16, subsample: int = 1,
+                first: bool = False) -> dict[str, float]:
+    """Mean validation action error with the true command and with the next one's words, and their gap;
+    ``first``: only each episode's first window (from step 0, the arm at home: where only the command
+    tells which object the arm will go to)."""
     module = load_policy(ckpt, flag="CKPT")
     offset = int(module.hparams["data_info"].get("target_offset", 1))
     dm = EpisodeDataModule(data, mode="windows", batch_size=32, window=window, subsample=subsample,
                            target_offset=offset)
     dm.setup()
+    if first:
+        dm.val_set.items = [(i, start) for i, start in dm.val_set.items if start == 0]
     true, other, n = 0.0, 0.0, 0
     for batch in dm.val_dataloader():
         frames, targets = batch["frames"], batch["targets"]
@@ -65,13 +70,14 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--names", nargs="*", help="a row name per checkpoint (default: the run folder's name)")
     parser.add_argument("--window", type=int, default=16)
     parser.add_argument("--subsample", type=int, default=1)
+    parser.add_argument("--first", action="store_true", help="only each episode's first window (the arm at home)")
     args = parser.parse_args(argv)
     names = args.names or [Path(c).resolve().parent.parent.name for c in args.ckpts]
     if len(names) != len(args.ckpts):
         parser.error(f"--names gives {len(names)} names for {len(args.ckpts)} checkpoints")
     torch.set_num_threads(max(1, torch.get_num_threads()))
-    print(markdown({n: command_gap(c, args.data, args.window, args.subsample) for n, c in zip(names, args.ckpts)}),
-          end="")
+    rows = {n: command_gap(c, args.data, args.window, args.subsample, args.first) for n, c in zip(names, args.ckpts)}
+    print(markdown(rows), end="")
 
 
 if __name__ == "__main__":
