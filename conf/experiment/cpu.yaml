@@ -9,8 +9,8 @@ policy:
   scheduler: cosine       # decay to 0 over the policy epochs: the last epochs settle instead of jumping
   # G must rebuild x and m, not fool D (docs/results/session6-policy/): L_rec is a per-pixel mean (~0.05),
   # L_GD at 0.1 saturates near 30 x 0.1, so at weight 1 G drew textures that fool D (x' PSNR 14 dB,
-  # below a mean frame's 17). At 30 x' follows the arm from epoch 0, and TFA's validation rollouts
-  # went 6 -> 13 of 32 at epoch 9 (with the two settings below).
+  # below a mean frame's 17). At 30 x' follows the arm from epoch 0; TFA's validation rollouts went
+  # 6 -> 13 of 32 at epoch 9 for seed 0 (with the two settings below), but seed 1 reached only 5.
   rec_weight: 30.0        # L_rec weight (paper: 1)
   rec_masked: 10.0        # ||m' - m||^2 inside L_rec (paper: 1): the target covers ~0.4% of a 64 x 64 frame
   generator_command: false  # G draws from z alone (paper's code: I_c midway in G), so z, not G, must

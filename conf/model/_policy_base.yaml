@@ -19,8 +19,8 @@ use_state: false            # feed the normalised joint state to the motor net (
 # tables never mix it with the policy that reads the command.
 blind: false
 # Beyond the paper: the command also scales and shifts E's channels after every stage (FiLM), besides
-# the paper's concatenation midway (models/encoder.py). Without it the cpu-scale policies ignored the
-# command (val/command_gap ~ 0: docs/results/session6-film/).
+# the paper's concatenation midway (models/encoder.py). Tried because the cpu-scale policies ignore the
+# command (val/command_gap ~ 0); at one seed it made rollouts worse (docs/results/session6-film/).
 command_film: false
 # Sizes (REFERENCE.md, scaled by the scale group)
 image_size: ${scale.image_size}

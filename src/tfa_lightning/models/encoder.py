@@ -7,13 +7,12 @@ the feature map after the second stage and joins it as extra channels, as the
 authors' code did with its object/colour one-hots. Two linear heads give mu and
 log-variance; z is drawn by reparameterisation.
 
-``film=True`` (beyond the paper) also lets the command scale and shift every
-channel after each of the four stages (FiLM, Perez et al. 2018): h * (1 + gamma(I_c))
-+ beta(I_c), gamma and beta starting at zero. With the concatenation alone the
-trained cpu-scale policies ignored the command (validation action error with
-another push command's words in place of the true ones: 0.00300 vs 0.00296 rad^2;
-docs/results/session6-film/); a multiplicative path lets the command select the
-channels of its object's colour and shape before the map is flattened.
+``film=True`` (beyond the paper, off by default) also lets the command scale and
+shift every channel after each of the four stages (FiLM, Perez et al. 2018):
+h * (1 + gamma(I_c)) + beta(I_c), gamma and beta starting at zero. It was tried
+because with the concatenation alone the cpu-scale policies ignore the command
+(validation action error with another push command's words: 0.00300 vs 0.00296
+rad^2); at one seed it did not help (docs/results/session6-film/).
 
 Normalisation is BatchNorm by default (the paper's): the encoder sees every
 frame of a batch of windows (B * T = 256 at the cpu scale), so its statistics

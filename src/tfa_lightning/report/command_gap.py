@@ -15,19 +15,24 @@ from pathlib import Path
 
 import torch
 
-from tfa_lightning.core.commands import COMMANDS, commands_for_task
+from tfa_lightning.core.commands import COMMANDS, Command, commands_for_task
 from tfa_lightning.lit.datamodule import EpisodeDataModule
 from tfa_lightning.lit.policy import load_policy
 
 
+def _next_of_task(c: Command) -> Command:
+    same_task = commands_for_task(c.task)
+    return same_task[(same_task.index(c) + 1) % len(same_task)]
+
+
+_BOWS = torch.stack([torch.from_numpy(c.bag_of_words()) for c in COMMANDS])  # [10, V]
+_NEXT = torch.stack([torch.from_numpy(_next_of_task(c).bag_of_words()) for c in COMMANDS])
+
+
 def next_command_bow(bow: torch.Tensor) -> torch.Tensor:
     """For each window's command words [B, V], the words of the next command of its task (cyclic)."""
-    out = []
-    for row in bow:
-        command = next(c for c in COMMANDS if torch.equal(torch.from_numpy(c.bag_of_words()), row))
-        same_task = list(commands_for_task(command.task))
-        out.append(torch.from_numpy(same_task[(same_task.index(command) + 1) % len(same_task)].bag_of_words()))
-    return torch.stack(out)
+    index = (bow[:, None] == _BOWS[None]).all(-1).float().argmax(1)  # which command each row is
+    return _NEXT[index]
 
 
 @torch.no_grad()
@@ -75,7 +80,6 @@ def main(argv: Sequence[str] | None = None) -> None:
     names = args.names or [Path(c).resolve().parent.parent.name for c in args.ckpts]
     if len(names) != len(args.ckpts):
         parser.error(f"--names gives {len(names)} names for {len(args.ckpts)} checkpoints")
-    torch.set_num_threads(max(1, torch.get_num_threads()))
     rows = {n: command_gap(c, args.data, args.window, args.subsample, args.first) for n, c in zip(names, args.ckpts)}
     print(markdown(rows), end="")
 

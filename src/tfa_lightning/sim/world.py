@@ -119,8 +119,8 @@ class TabletopWorld:
         self.candidates: list[SceneObject] = []  # the objects that could be the target (target included)
         self.ghosts: set[int] = set()
         self._grasp: tuple[int, int] | None = None  # (constraint id, object uid)
-        self._wrong = False
-        self._moved: dict[str, bool] = {}  # others moved so far: "colour name" -> a candidate (a rival target)?
+        # Others moved so far (latched): "colour name" -> a candidate (a rival)? Non-empty = wrong_object.
+        self._moved: dict[str, bool] = {}
         self.steps = 0
 
     # ----------------------------------------------------------------- scene
@@ -146,8 +146,7 @@ class TabletopWorld:
         self.robot = Panda(bc, (0.0, 0.0, TABLE_Z))
         self.robot.reset()
         self.command, self.seed = command, int(seed)
-        self._grasp, self._wrong, self.ghosts, self.steps = None, False, set(), 0
-        self._moved = {}
+        self._grasp, self._moved, self.ghosts, self.steps = None, {}, set(), 0
         rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0]))
         keys, n_strip, candidates = draw_objects(command, rng, self.n_distractors, self.push_crowding, self.lookalike)
         poses = place_objects(command, keys, n_strip, rng)
@@ -179,7 +178,7 @@ class TabletopWorld:
             self.bc.stepSimulation()
         if closing and self._grasp is None and self.grasp_mode == "assist":
             self._attach_if_pinched()
-        self._wrong |= self._distractor_disturbed()
+        self._note_moved_others()
         self.steps += 1
 
     def _pinched(self, uid: int) -> bool:
@@ -215,13 +214,15 @@ class TabletopWorld:
             return self._grasp is not None and self._grasp[1] == uid
         return self._pinched(uid) and self.position(uid)[2] > TABLE_Z + 0.01
 
-    def _distractor_disturbed(self) -> bool:
-        """Whether another object is moved more than ``WRONG_MOVE`` (or held) now; each one is remembered in
-        ``_moved`` with whether the command could have named it (a rival) or not (a bystander)."""
+    def _note_moved_others(self) -> None:
+        """Remember in ``_moved`` each other object moved more than ``WRONG_MOVE`` (or held), with whether
+        the command could have named it (a rival) or not (a bystander)."""
         for d in self.distractors:
-            if np.linalg.norm(self.position(d.uid)[:2] - d.start[:2]) > WRONG_MOVE or self.held(d.uid):
-                self._moved.setdefault(f"{d.colour} {d.name}", any(d is c for c in self.candidates))
-        return bool(self._moved)
+            key = f"{d.colour} {d.name}"
+            if key not in self._moved and (
+                np.linalg.norm(self.position(d.uid)[:2] - d.start[:2]) > WRONG_MOVE or self.held(d.uid)
+            ):
+                self._moved[key] = any(d is c for c in self.candidates)
 
     # ---------------------------------------------------------- observation
     def render(self) -> tuple[np.ndarray, np.ndarray]:
@@ -289,12 +290,12 @@ class TabletopWorld:
         else:
             phase = "push" if reached or self.push_progress() > 0.02 else "approach"
         return {
-            "success": bool(done and at_home and not self._wrong),
+            "success": bool(done and at_home and not self._moved),
             "lenient_success": bool(done and at_home),
             "task_done": bool(done),
             "at_home": at_home,
             "reached": bool(reached),
-            "wrong_object": bool(self._wrong),
+            "wrong_object": bool(self._moved),
             "moved": sorted(self._moved),  # the other objects moved so far
             "rival_moved": any(self._moved.values()),  # one of them could have been the named object
             "phase": phase,
