@@ -33,7 +33,7 @@ follow_temperature: 1.0
 lr: 1.0e-3
 weight_decay: 0.0
 batch_size: 32
-frame_subsample: 3       # train on every 3rd frame: consecutive 10 Hz frames are near-duplicates
+frame_subsample: ${task.teacher_frame_subsample}  # every Nth frame (conf/task): consecutive 10 Hz frames are near-duplicates
 epochs: ${scale.teacher_epochs}
 mask:
   variant: gaussian      # gaussian (the paper) or authors (28x28 map, 7x7 max-pool, threshold, resize)
