@@ -3,6 +3,7 @@ the way out works from the command that printed it, and a failed start writes no
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -173,6 +174,58 @@ def _fail_on_three(job: int) -> int:
     if job == 3:
         raise KeyError(f"job {job} has no episode")  # KeyError quotes its message: the same either way
     return job * job
+
+
+KILLED_PARENT = """
+import os, sys, time
+from tfa_lightning.core.pool import WorkerPool
+from tfa_lightning.core.files import write_json_atomic
+def job(i):
+    time.sleep(0.2)
+    return os.getpid()
+if __name__ == "__main__":
+    with WorkerPool(2) as pool:
+        pids = set()
+        for _, pid in pool.run(job, range(1000)):
+            pids.add(pid)
+            if len(pids) == 2:
+                write_json_atomic(sys.argv[1], sorted(pids))
+"""
+
+
+def test_a_killed_parent_takes_its_workers_with_it(tmp_path):
+    """SIGTERM to a collection or evaluation with workers ends the workers too (they used to go on writing
+    episodes into the folder the user was removing)."""
+    import os
+    import signal
+    import subprocess
+    import time
+
+    pids_file, script = tmp_path / "pids.json", tmp_path / "collect_like.py"
+    script.write_text(KILLED_PARENT)  # a file: spawned workers import the job function from it
+    parent = subprocess.Popen([sys.executable, str(script), str(pids_file)])
+    deadline = time.time() + 60
+    while not pids_file.exists() and time.time() < deadline:
+        time.sleep(0.1)
+    workers = json.loads(pids_file.read_text())
+    parent.send_signal(signal.SIGTERM)
+    code = parent.wait(timeout=30)
+
+    def alive(pid: int) -> bool:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        return True
+
+    deadline = time.time() + 30
+    while any(alive(p) for p in workers) and time.time() < deadline:
+        time.sleep(0.1)
+    left = [p for p in workers if alive(p)]
+    for p in left:
+        os.kill(p, signal.SIGKILL)  # leave nothing running whatever the outcome
+    assert not left, f"workers {left} outlived their parent"
+    assert code == 128 + signal.SIGTERM  # the parent ended as SystemExit(143), through the pool's shutdown
 
 
 @pytest.mark.slow

@@ -12,6 +12,9 @@ exception's cause.
 from __future__ import annotations
 
 import pickle
+import signal
+import sys
+import threading
 import traceback
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -52,6 +55,15 @@ def _call(fn: Callable[[Any], Any], job: Any) -> tuple[bool, Any, str]:
         return True, fn(job), ""
     except Exception as e:  # noqa: BLE001 - every job error goes back to the parent as a value
         return False, _portable(e), traceback.format_exc()
+
+
+def _exit_on_sigterm() -> None:
+    """Make SIGTERM (``kill``, a session's stop) end this process as SystemExit(143), not at once: the
+    pool's shutdown then runs and its workers end too. Killed outright, the parent left the workers
+    collecting episodes into the folder the user was deleting. Only the main thread may set handlers,
+    and a handler the program set itself is kept."""
+    if threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+        signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
 
 
 def _with_job(exc: BaseException, where: str) -> BaseException:
@@ -118,6 +130,7 @@ class WorkerPool:
     def _run_in_workers(self, fn: Callable[[J], R], jobs: list[J], describe: Callable[[J], str],
                         ordered: bool) -> Iterator[tuple[J, R]]:
         if self._pool is None:
+            _exit_on_sigterm()
             self._pool = ProcessPoolExecutor(min(self.workers, max(1, len(jobs))), mp_context=get_context(self.context),
                                              initializer=_remember, initargs=(self.init, self.initargs))
         futures: dict[Future, int] = {self._pool.submit(_call, fn, job): i for i, job in enumerate(jobs)}
