@@ -16,7 +16,7 @@ from tfa_lightning.data.episode import read_episode
 from tfa_lightning.data.manifest import read_manifest
 from tfa_lightning.lit.datamodule import EpisodeDataModule
 from tfa_lightning.lit.mask_cache import build_mask_cache, masks_key
-from tfa_lightning.lit.teacher import LitTeacher, load_teacher
+from tfa_lightning.lit.teacher import QUERY_KEYS, LitTeacher, load_teacher
 from tfa_lightning.models.attention_metrics import attention_on_target, mask_share, uniform_on_target, word_retrieval
 from tfa_lightning.models.backbones import RegionBackbone, VGG19Backbone, vgg19_features
 from tfa_lightning.models.mask import apply_mask, teacher_mask
@@ -247,6 +247,43 @@ def test_absent_present_and_entropy_terms_are_the_loss_they_say(push_dataset):
     assert logged["train/attention_entropy"] == pytest.approx(entropy, rel=1e-5)
     assert logged["train/loss_present"] == pytest.approx(present, rel=1e-5)
     assert loss == pytest.approx(float(words) + 2.0 * absent + 0.5 * present + 0.1 * entropy, rel=1e-5)
+
+
+def test_queries_per_step_asks_a_random_k_of_the_queries(push_dataset):
+    """queries_per_step=k: the absent and present terms are those of k of the N queries, the same k for the
+    whole batch (drawn with torch's generator); k >= N is the full loss."""
+    dm = EpisodeDataModule(push_dataset, mode="frames", batch_size=8, subsample=1)
+    dm.setup()
+    batch = next(iter(dm.train_dataloader()))
+    n = batch["neg_tokens"].shape[1]
+    assert n == 4  # the push dataset's commands
+
+    def logged_terms(k, seed):
+        module = LitTeacher({**MODEL, "absent_weight": 1.0, "present_weight": 1.0, "queries_per_step": k},
+                            dm.data_info).eval()
+        torch.manual_seed(0)
+        module.load_state_dict(LitTeacher(MODEL, dm.data_info).state_dict())  # the same weights every time
+        logged: dict[str, float] = {}
+        module.log = lambda name, value, **kw: logged.__setitem__(name, float(value))
+        torch.manual_seed(seed)
+        with torch.no_grad():
+            module.training_step(batch, 0)
+        return logged, module
+
+    full, module = logged_terms(None, 0)
+    assert logged_terms(n, 0)[0] == full
+    torch.manual_seed(1)
+    pick = torch.randperm(n)[:2]
+    sampled, _ = logged_terms(2, 1)
+    sub = {key: batch[key][:, pick] for key in QUERY_KEYS}
+    with torch.no_grad():
+        phi, grid = module.net.backbone(batch["frame"])
+        neg = module.net.attend(phi, grid, sub["neg_tokens"])
+        bce = torch.nn.functional.binary_cross_entropy_with_logits(neg.word_logits, sub["neg_target"], reduction="none")
+        absent = float((bce * sub["neg_weight"]).sum() / sub["neg_weight"].sum().clamp_min(1.0))
+    assert sampled["train/loss_absent"] == pytest.approx(absent, rel=1e-5)
+    assert sampled["train/loss_absent"] != pytest.approx(full["train/loss_absent"], rel=1e-3)
+    assert sampled["train/loss_words"] == pytest.approx(full["train/loss_words"], rel=1e-6)  # the command's own query
 
 
 def test_checkpoint_loads_safely_and_gives_the_same_attention(trained, push_dataset):

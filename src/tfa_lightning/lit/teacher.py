@@ -20,6 +20,8 @@ loss alone) leave looking at the named object as the only way to a low loss:
   colour and object word of the scene's objects, none says the others. It shapes the
   region features phi, and with it the teacher found the red bowl, which the terms above
   left at 0.000 (docs/results/session5-teacher/).
+- ``queries_per_step``: ask a random k of those N queries each step (null: all N). The loss
+  terms are weighted means, so this estimates the same terms at k / N of the cost.
 - ``warmup_epochs``: the entropy penalty (and ``follow_weight``) start after this many
   epochs, so the map is not sharpened onto the first spot found before every region earned
   gradient. ``follow_weight``: KL from p to the detector's regions (off: it halved p on
@@ -51,6 +53,7 @@ from tfa_lightning.models.attention_metrics import attention_on_target, uniform_
 from tfa_lightning.models.mask import apply_mask, teacher_mask
 from tfa_lightning.models.teacher import TeacherOutput, build_teacher
 
+QUERY_KEYS = ("neg_tokens", "neg_target", "neg_weight", "pos_target", "pos_weight")  # [B, N, ...]: one row per query
 N_EXAMPLES = 8  # frames shown in the validation figure, from distinct episodes
 
 
@@ -95,6 +98,12 @@ class LitTeacher(L.LightningModule):
         if weight > 0 or present_weight > 0:
             # The same frames asked for every command of the dataset: objects that are not there
             # must stay silent, objects that are (the commanded one and its rivals) must be named.
+            k = self.hparams["model"].get("queries_per_step")
+            if k and batch["neg_tokens"].shape[1] > int(k):
+                # A random k of the N queries this step (the same for the whole batch): each costs a pass of
+                # the attention over every region, and task=all has 10, so all of them would take 2.5x push's time
+                pick = torch.randperm(batch["neg_tokens"].shape[1], device=phi.device)[: int(k)]
+                batch = {**batch, **{key: batch[key][:, pick] for key in QUERY_KEYS}}
             neg = self.net.attend(phi, grid, batch["neg_tokens"])  # [B, N, |V|]
             for name, w_term, target, w in (("absent", weight, batch["neg_target"], batch["neg_weight"]),
                                             ("present", present_weight, batch.get("pos_target"), batch.get("pos_weight"))):
