@@ -57,3 +57,14 @@ def test_denormal_sides_alternate_and_report_a_ratio():
     r = _run("bench_denormal.py")
     assert r["order"] == [["kept", "flushed"], ["flushed", "kept"]] and len(r["ratio"]["per_round"]) == 2
     assert r["kept_s"]["median"] > 0 and r["flushed_s"]["median"] > 0
+
+
+def test_malloc_probe_runs_both_sides_on_real_frames(push_dataset):
+    """probe_malloc.py: the teacher's step under glibc's defaults and with freed blocks held; both report
+    their seconds, faults and system time per step (the figures are the measurement's, not checked)."""
+    for side in ("default", "held"):
+        out = subprocess.run([sys.executable, str(BENCH / "probe_malloc.py"), "--data", str(push_dataset), "--task",
+                              "push", "--scale", "tiny", "--malloc", side, "--steps", "2", "--warmup", "1",
+                              "--threads", "1"], capture_output=True, text=True, timeout=600, check=True)
+        r = json.loads(out.stdout.strip().splitlines()[-1])
+        assert r["malloc"] == side and r["steps"] == 2 and r["s_per_step"] > 0 and r["minor_faults_per_step"] >= 0
