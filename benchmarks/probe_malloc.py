@@ -4,8 +4,8 @@
     python benchmarks/probe_malloc.py --data data/all_cpu --malloc held
 
 One process per side (glibc's dynamic mmap threshold cannot be restored once set), so run the sides
-alternately, several times (docs/STATUS.md says how it was run). ``held`` calls ``core.cpu.hold_freed_memory``
-(glibc's ``mallopt``: M_MMAP_THRESHOLD and M_TRIM_THRESHOLD raised) before any tensor exists, so freed blocks stay in the heap instead of
+alternately, several times (docs/STATUS.md says how it was run). ``held`` raises glibc's M_MMAP_THRESHOLD and
+M_TRIM_THRESHOLD (``mallopt``) before any tensor exists, so freed blocks stay in the heap instead of
 coming back as fresh zeroed pages. The work: ``LitTeacher.training_step`` with its optimizer on batches
 of the frames DataModule as train.py builds it for the teacher (conf/model/teacher.yaml, the task's frame
 subsample); ``--warmup`` untimed steps, then ``--steps`` timed. Prints seconds per step, and the
@@ -15,9 +15,13 @@ process's minor page faults and system seconds over the timed steps, then one JS
 from __future__ import annotations
 
 import argparse
+import ctypes
+import ctypes.util
 import json
 import resource
 import time
+
+M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3  # glibc's mallopt parameters (malloc.h)
 
 
 def main() -> None:
@@ -30,10 +34,10 @@ def main() -> None:
     ap.add_argument("--warmup", type=int, default=5)
     ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args()
-    from tfa_lightning.core.cpu import hold_freed_memory
-
-    if args.malloc == "held" and not hold_freed_memory():  # before any tensor exists
-        raise SystemExit("mallopt failed: not glibc?")
+    if args.malloc == "held":  # before any tensor exists
+        mallopt = ctypes.CDLL(ctypes.util.find_library("c")).mallopt
+        if not all(mallopt(param, 1 << 30) == 1 for param in (M_MMAP_THRESHOLD, M_TRIM_THRESHOLD)):
+            raise SystemExit("mallopt failed: not glibc?")
 
     import torch
     from hydra import compose, initialize_config_dir
@@ -45,7 +49,7 @@ def main() -> None:
     conf = __import__("pathlib").Path(__file__).resolve().parents[1] / "conf"
     with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
         cfg = compose("train", overrides=["model=teacher", f"task={args.task}", f"scale={args.scale}"])
-    torch.set_num_threads(args.threads)  # cpu_settings' threads and denormals, without its held memory
+    torch.set_num_threads(args.threads)  # cpu_settings' threads and denormals
     torch.set_flush_denormal(True)
     torch.manual_seed(0)
     tcfg = plain(cfg.model)
