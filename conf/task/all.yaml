@@ -1,3 +1,3 @@
 name: all
 commands: null
-teacher_frame_subsample: 5  # the teacher trains on every Nth frame; 600 demos: every 5th frame keeps 5 epochs of the cpu scale within 15 min on 2 cores
+teacher_frame_subsample: 5  # the teacher trains on every Nth frame; 600 demos: 202 steps an epoch (push: 145); 5 epochs took 32 min in session 7
