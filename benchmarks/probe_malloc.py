@@ -20,6 +20,7 @@ import ctypes.util
 import json
 import resource
 import time
+from pathlib import Path
 
 M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3  # glibc's mallopt parameters (malloc.h)
 
@@ -42,15 +43,15 @@ def main() -> None:
     import torch
     from hydra import compose, initialize_config_dir
 
+    from tfa_lightning.core.cpu import cpu_settings
     from tfa_lightning.lit.datamodule import EpisodeDataModule
     from tfa_lightning.lit.teacher import LitTeacher
     from tfa_lightning.pipeline import plain
 
-    conf = __import__("pathlib").Path(__file__).resolve().parents[1] / "conf"
+    conf = Path(__file__).resolve().parents[1] / "conf"
     with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
         cfg = compose("train", overrides=["model=teacher", f"task={args.task}", f"scale={args.scale}"])
-    torch.set_num_threads(args.threads)  # cpu_settings' threads and denormals
-    torch.set_flush_denormal(True)
+    cpu_settings(args.threads)  # threads and denormals, as train.py
     torch.manual_seed(0)
     tcfg = plain(cfg.model)
     dm = EpisodeDataModule(args.data, mode="frames", batch_size=int(tcfg["batch_size"]),
@@ -59,6 +60,7 @@ def main() -> None:
     module = LitTeacher(tcfg, dm.data_info)
     module.log = lambda *a, **k: None  # no Trainer
     opt = torch.optim.Adam(module.parameters(), lr=float(tcfg["lr"]))
+
     def forever():
         while True:
             yield from dm.train_dataloader()

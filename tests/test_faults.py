@@ -228,6 +228,16 @@ def test_a_killed_parent_takes_its_workers_with_it(tmp_path):
     assert code == 128 + signal.SIGTERM  # the parent ended as SystemExit(143), through the pool's shutdown
 
 
+def test_the_sigterm_handler_lives_only_as_long_as_the_workers():
+    import signal
+
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+    with WorkerPool(2) as pool:
+        assert [r for _, r in pool.run(_fail_on_three, [2, 4], ordered=True)] == [4, 16]
+        assert signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL  # SIGTERM -> SystemExit(143) now
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # the program's default again
+
+
 @pytest.mark.slow
 def test_a_worker_error_reaches_the_user_as_with_one_worker():
     errors = {}

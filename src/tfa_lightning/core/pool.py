@@ -57,13 +57,15 @@ def _call(fn: Callable[[Any], Any], job: Any) -> tuple[bool, Any, str]:
         return False, _portable(e), traceback.format_exc()
 
 
-def _exit_on_sigterm() -> None:
+def _exit_on_sigterm() -> bool:
     """Make SIGTERM (``kill``, a session's stop) end this process as SystemExit(143), not at once: the
     pool's shutdown then runs and its workers end too. Killed outright, the parent left the workers
     collecting episodes into the folder the user was deleting. Only the main thread may set handlers,
-    and a handler the program set itself is kept."""
+    and a handler the program set itself is kept. True if it set one (the pool restores the default)."""
     if threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
         signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
+        return True
+    return False
 
 
 def _with_job(exc: BaseException, where: str) -> BaseException:
@@ -86,6 +88,7 @@ class WorkerPool:
         self.context = context
         self._pool: ProcessPoolExecutor | None = None
         self._local_ready = False
+        self._sigterm_set = False  # SIGTERM -> SystemExit while the workers live (restored by close)
 
     def __enter__(self) -> WorkerPool:
         return self
@@ -97,6 +100,9 @@ class WorkerPool:
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
+        if self._sigterm_set:
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+            self._sigterm_set = False
         if self._local_ready and self.close_state is not None:
             self.close_state()
         self._local_ready = False
@@ -130,7 +136,7 @@ class WorkerPool:
     def _run_in_workers(self, fn: Callable[[J], R], jobs: list[J], describe: Callable[[J], str],
                         ordered: bool) -> Iterator[tuple[J, R]]:
         if self._pool is None:
-            _exit_on_sigterm()
+            self._sigterm_set = self._sigterm_set or _exit_on_sigterm()
             self._pool = ProcessPoolExecutor(min(self.workers, max(1, len(jobs))), mp_context=get_context(self.context),
                                              initializer=_remember, initargs=(self.init, self.initargs))
         futures: dict[Future, int] = {self._pool.submit(_call, fn, job): i for i, job in enumerate(jobs)}
