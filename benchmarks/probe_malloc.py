@@ -4,10 +4,11 @@
     python benchmarks/probe_malloc.py --data data/all_cpu --malloc held
 
 One process per side (glibc's dynamic mmap threshold cannot be restored once set), so run the sides
-alternately, several times (docs/STATUS.md says how it was run). ``held`` raises glibc's M_MMAP_THRESHOLD and
-M_TRIM_THRESHOLD (``mallopt``) before any tensor exists, so freed blocks stay in the heap instead of
-coming back as fresh zeroed pages. The work: ``LitTeacher.training_step`` with its optimizer on batches
-of the frames DataModule as train.py builds it for the teacher (conf/model/teacher.yaml, the task's frame
+alternately, several times (docs/STATUS.md says how it was run). ``held`` is what train.py does
+(``core.cpu.cpu_settings``: glibc's M_MMAP_THRESHOLD and M_TRIM_THRESHOLD raised by ``mallopt``),
+so freed blocks stay in the heap instead of coming back as fresh zeroed pages; ``default`` leaves
+glibc as it is. The work: ``LitTeacher.training_step`` with its optimizer on batches of the frames
+DataModule as train.py builds it for the teacher (conf/model/teacher.yaml, the task's frame
 subsample); ``--warmup`` untimed steps, then ``--steps`` timed. Prints seconds per step, and the
 process's minor page faults and system seconds over the timed steps, then one JSON line.
 """
@@ -15,14 +16,10 @@ process's minor page faults and system seconds over the timed steps, then one JS
 from __future__ import annotations
 
 import argparse
-import ctypes
-import ctypes.util
 import json
 import resource
 import time
 from pathlib import Path
-
-M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3  # glibc's mallopt parameters (malloc.h)
 
 
 def main() -> None:
@@ -35,11 +32,6 @@ def main() -> None:
     ap.add_argument("--warmup", type=int, default=5)
     ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args()
-    if args.malloc == "held":  # before any tensor exists
-        mallopt = ctypes.CDLL(ctypes.util.find_library("c")).mallopt
-        if not all(mallopt(param, 1 << 30) == 1 for param in (M_MMAP_THRESHOLD, M_TRIM_THRESHOLD)):
-            raise SystemExit("mallopt failed: not glibc?")
-
     import torch
     from hydra import compose, initialize_config_dir
 
@@ -51,7 +43,7 @@ def main() -> None:
     conf = Path(__file__).resolve().parents[1] / "conf"
     with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
         cfg = compose("train", overrides=["model=teacher", f"task={args.task}", f"scale={args.scale}"])
-    cpu_settings(args.threads)  # threads and denormals, as train.py
+    cpu_settings(args.threads, hold_memory=args.malloc == "held")  # as train.py (held), or glibc's default
     torch.manual_seed(0)
     tcfg = plain(cfg.model)
     dm = EpisodeDataModule(args.data, mode="frames", batch_size=int(tcfg["batch_size"]),

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import resource
+
+import pytest
 import torch
 
 from tfa_lightning.core.cpu import cpu_settings
@@ -21,3 +24,41 @@ def test_cpu_settings_flush_denormals_and_set_threads():
     finally:
         torch.set_num_threads(before)
         torch.set_flush_denormal(False)
+
+
+_ALLOC = """
+import resource, sys, torch
+from tfa_lightning.core.cpu import cpu_settings
+cpu_settings(1, hold_memory=sys.argv[1] == "held")
+def faults():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+for _ in range(5):  # warm-up: the heap grows to the step's peak once
+    x = torch.ones(16 << 20); y = x * 2; del x, y  # 64 MB each, over glibc's largest mmap threshold (32 MB)
+before = faults()
+for _ in range(20):
+    x = torch.ones(16 << 20); y = x * 2; del x, y
+print((faults() - before) / 20)
+"""
+
+
+def _faults_per_step(mode: str) -> float:
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", _ALLOC, mode], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    return float(out.stdout.split()[-1])
+
+
+def test_held_memory_takes_no_page_faults_for_a_steps_large_tensors():
+    """A fresh process (mallopt acts on the whole process) making the same two 64 MB tensors each step:
+    by default every step gets them as fresh pages from the kernel (one fault per 4 KB page); held,
+    the freed blocks are reused and the steps take (almost) no faults."""
+    from tfa_lightning.core.cpu import hold_freed_memory
+
+    if not hold_freed_memory():  # in this process too: harmless, and tells whether the C library is glibc
+        pytest.skip("not glibc: mallopt is not there")
+    pages = 2 * (64 << 20) // resource.getpagesize()
+    default, held = _faults_per_step("default"), _faults_per_step("held")
+    assert default > 0.5 * pages, (default, pages)  # the cost the setting removes is real here
+    assert held < 0.02 * pages, (held, pages)

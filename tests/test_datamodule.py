@@ -14,6 +14,7 @@ from tfa_lightning.core.commands import (
     COMMANDS,
     CONTENT_INDEX,
     MAX_TOKENS,
+    ROBOT,
     VOCAB,
     WORD_INDEX,
     absent_target,
@@ -86,9 +87,15 @@ def test_absent_target_silences_only_the_words_no_present_object_says():
     # A QR box in view may say "box", a blue ring "blue": those words are left free (weight 0).
     _, weight = absent_target(blue_box, [("black-and-white", "qr box"), ("blue", "ring")])
     assert weight.sum() == 0
-    # The white robot arm is always in view: "white" is never silenced, "plate" is.
-    _, weight = absent_target(parse_command("push the white plate from left to right"), [("red", "bowl")])
+    # Scene-level labels name the placed objects: with no white object, "white" is silenced too,
+    # gripper or not; counted among them (robot_in_labels), the white robot arm leaves "white" free.
+    white_plate = parse_command("push the white plate from left to right")
+    _, weight = absent_target(white_plate, [("red", "bowl")])
+    assert set(np.flatnonzero(weight)) == {WORD_INDEX["white"], WORD_INDEX["plate"]}
+    _, weight = absent_target(white_plate, [("red", "bowl"), ROBOT])
     assert set(np.flatnonzero(weight)) == {WORD_INDEX["plate"]}
+    assert scene_words([("red", "bowl")])[0][WORD_INDEX["white"]] == 0
+    assert scene_words([("red", "bowl"), ROBOT])[0][WORD_INDEX["white"]] == 1
     assert scene_object("black-and-white qr box") == ("black-and-white", "qr box")
     # The region detector's bag: every colour and object word, 1 where some object in view says it.
     target, weight = scene_words([("red", "bowl"), ("black-and-white", "qr box")])
@@ -98,8 +105,9 @@ def test_absent_target_silences_only_the_words_no_present_object_says():
         scene_object("green frog")
 
 
-def test_frame_samples_ask_every_command_absent_and_present(push_dataset):
-    dm = EpisodeDataModule(push_dataset, mode="frames", batch_size=1, subsample=1)
+@pytest.mark.parametrize("robot_in_labels", [False, True])
+def test_frame_samples_ask_every_command_absent_and_present(push_dataset, robot_in_labels):
+    dm = EpisodeDataModule(push_dataset, mode="frames", batch_size=1, subsample=1, robot_in_labels=robot_in_labels)
     dm.setup()
     episodes = {e.index: e for e in _raw(push_dataset, "train")}
     commands = sorted({e.command for e in episodes.values()}, key=lambda c: c.sentence)
@@ -108,8 +116,9 @@ def test_frame_samples_ask_every_command_absent_and_present(push_dataset):
         item = dm.train_set[k]
         e = episodes[int(item["episode"])]
         present = [(e.command.colour, e.command.object)] + [scene_object(d) for d in e.meta["distractors"]]
+        labelled = present + [ROBOT] * robot_in_labels
         assert item["neg_tokens"].shape == (len(commands), MAX_TOKENS)
-        np.testing.assert_array_equal(item["scene_words"].numpy(), scene_words(present)[0])
+        np.testing.assert_array_equal(item["scene_words"].numpy(), scene_words(labelled)[0])
         rows = zip(item["neg_tokens"], item["neg_target"], item["neg_weight"], item["pos_target"], item["pos_weight"])
         for q, (tokens, target, weight, pos_target, pos_weight) in enumerate(rows):
             np.testing.assert_array_equal(tokens.numpy(), commands[q].tokens())
@@ -120,7 +129,7 @@ def test_frame_samples_ask_every_command_absent_and_present(push_dataset):
                 named += 1
             else:
                 assert pos_weight.sum() == 0
-                want_target, want_weight = absent_target(commands[q], present)
+                want_target, want_weight = absent_target(commands[q], labelled)
                 np.testing.assert_array_equal(weight.numpy(), want_weight)
                 np.testing.assert_array_equal(target.numpy(), want_target)
                 silenced += float(weight.sum())

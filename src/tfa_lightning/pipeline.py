@@ -140,7 +140,7 @@ def build_module(model: Any, data_info: dict) -> L.LightningModule:
 def fit_teacher(cfg: DictConfig, tcfg: DictConfig, root: Path, path: Path, loggers: list | None = None) -> Path:
     """Train the attention teacher on the frames of ``root`` and save it atomically at ``path``."""
     dm = instantiate(cfg.data, root=str(root), mode="frames", batch_size=int(tcfg.batch_size),
-                     subsample=int(tcfg.frame_subsample))
+                     subsample=int(tcfg.frame_subsample), robot_in_labels=bool(tcfg.get("robot_in_labels", False)))
     dm.setup("fit")
     module = build_module(tcfg, dm.data_info)
     work = path.parent

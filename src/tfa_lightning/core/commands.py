@@ -167,8 +167,11 @@ def bag_of_words(sentence: str) -> np.ndarray:
     return bow
 
 
-# Always in view, whatever the scene: the white Panda arm can say "white" in every frame.
-ALWAYS_IN_VIEW: tuple[tuple[str, str], ...] = (("white", "robot"),)
+# The white Panda arm, in every frame. Counted among a scene's objects (the teacher's
+# ``robot_in_labels: true``), it makes "white" said in every scene, so nothing ever teaches the
+# teacher that the gripper is not what "white" means; left out (the default), the scenes without a
+# white object (82 of task=all's 600) say "white" is not there, gripper or not.
+ROBOT: tuple[str, str] = ("white", "robot")
 
 
 def scene_object(name: str) -> tuple[str, str]:
@@ -183,13 +186,13 @@ def absent_target(command: Command, present: list[tuple[str, str]]) -> tuple[np.
     """The teacher's word target and weight [|V|] for a command whose object is *not* in the scene.
 
     The command's colour and object words are 0 (nothing in view can say them) unless some
-    present object is also described by that word (a red distractor may say "red"; the white
-    robot arm, always in view, may say "white"): then, like every other word, they get weight 0. Only scene-level labels (which objects were
-    placed) are used, never pixels. This is what breaks "attention as a code": a teacher
+    present object is also described by that word (a red distractor may say "red"; ``present``
+    may hold :data:`ROBOT`, which says "white"): then, like every other word, they get weight 0.
+    Only scene-level labels (which objects were placed) are used, never pixels. This is what breaks "attention as a code": a teacher
     that names the words from a fixed region (the robot arm) whatever the scene gets them
     wrong here, so only looking at the object itself remains.
     """
-    said = {w for c, o in [*present, *ALWAYS_IN_VIEW] for w in words(c) + words(o)}
+    said = {w for c, o in present for w in words(c) + words(o)}
     target = np.zeros(len(VOCAB), dtype=np.float32)
     weight = np.zeros(len(VOCAB), dtype=np.float32)
     for w in words(command.colour) + words(command.object):
@@ -203,7 +206,7 @@ def scene_words(present: list[tuple[str, str]]) -> tuple[np.ndarray, np.ndarray]
     region detector (multiple-instance learning: some region says each of these words, none says
     the others). Scene-level labels only (which objects were placed), never pixels; words shared by
     every command ("push", "the", ...) get weight 0."""
-    said = {w for c, o in [*present, *ALWAYS_IN_VIEW] for w in words(c) + words(o)}
+    said = {w for c, o in present for w in words(c) + words(o)}
     target = np.zeros(len(VOCAB), dtype=np.float32)
     weight = np.zeros(len(VOCAB), dtype=np.float32)
     for i in CONTENT_INDEX:

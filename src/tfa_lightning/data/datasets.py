@@ -25,7 +25,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from tfa_lightning.core.commands import COMMANDS, VOCAB, Command, absent_target, scene_object, scene_words
+from tfa_lightning.core.commands import COMMANDS, ROBOT, VOCAB, Command, absent_target, scene_object, scene_words
 from tfa_lightning.core.images import uint8_to_unit
 from tfa_lightning.data.episode import Episode, EpisodeError, read_episode, read_png
 from tfa_lightning.data.manifest import MANIFEST, ManifestError, read_manifest
@@ -126,9 +126,10 @@ class FrameDataset(Dataset):
     (:func:`~tfa_lightning.core.commands.scene_words`). For evaluation only, like
     ``target_mask``: ``lookalike_mask``, the pixels of the other objects of the target's colour
     (the red bubble wrap beside the red bowl), where a teacher that finds colours, not objects, looks.
+    ``robot_in_labels``: the white robot arm counts among every scene's objects (:data:`~tfa_lightning.core.commands.ROBOT`).
     """
 
-    def __init__(self, store: EpisodeStore, subsample: int) -> None:
+    def __init__(self, store: EpisodeStore, subsample: int, robot_in_labels: bool = False) -> None:
         self.store = store
         self.items = [(i, t) for i, e in enumerate(store.episodes) for t in range(0, e.length, subsample)]
         queries = sorted(set(store.commands), key=lambda c: c.sentence)
@@ -144,10 +145,11 @@ class FrameDataset(Dataset):
                 raise EpisodeError(e.path, f"meta.json distractors: {err}") from None
             # distractor j has seg label 3 + j (sim.world); evaluation only, like target_mask
             self.lookalikes.append([3 + j for j, (colour, _) in enumerate(present[1:]) if colour == c.colour])
-            rows = [absent_target(q, present) for q in queries]  # all weight 0 where q's object is present
+            labelled = present + [ROBOT] * robot_in_labels
+            rows = [absent_target(q, labelled) for q in queries]  # all weight 0 where q's object is present
             self.absent.append((torch.from_numpy(np.stack([t for t, _ in rows])),
                                 torch.from_numpy(np.stack([w for _, w in rows]))))
-            self.scene.append(tuple(torch.from_numpy(a) for a in scene_words(present)))
+            self.scene.append(tuple(torch.from_numpy(a) for a in scene_words(labelled)))
             here = [(q.colour, q.object) in present for q in queries]
             self.present.append((torch.from_numpy(np.stack([q.bag_of_words() for q in queries])),
                                  torch.tensor(here, dtype=torch.float32)[:, None].expand(-1, len(VOCAB)).contiguous()))

@@ -30,13 +30,15 @@ class EpisodeDataModule(L.LightningDataModule):
     ``commands``: restrict to these commands (sentences or names).
     ``episodes_per_command``, ``collect_seed``, ``collect_workers`` only shape the
     collect.py command suggested when the dataset is missing (they mirror conf/data).
+    ``robot_in_labels`` (frames): the white robot arm counts among each scene's objects in the
+    teacher's scene-level labels (conf/model/teacher.yaml).
     """
 
     def __init__(self, root: str | Path, mode: str = "frames", batch_size: int = 16, window: int = 16,
                  subsample: int = 2, num_workers: int = 0, pin_memory: bool = False, in_memory: bool = False,
                  mask_dir: str | Path | None = None, commands: list[str] | None = None,
                  episodes_per_command: int | None = None, collect_seed: int = 0, collect_workers: int = 2,
-                 target_offset: int = 1, window_stride: int | None = None) -> None:
+                 target_offset: int = 1, window_stride: int | None = None, robot_in_labels: bool = False) -> None:
         super().__init__()
         if mode not in ("frames", "windows"):
             raise ValueError(f"mode={mode!r}: use 'frames' (teacher) or 'windows' (policy)")
@@ -48,6 +50,7 @@ class EpisodeDataModule(L.LightningDataModule):
         self.mode, self.batch_size, self.window, self.subsample = mode, int(batch_size), int(window), int(subsample)
         self.num_workers, self.pin_memory, self.in_memory = int(num_workers), bool(pin_memory), bool(in_memory)
         self.target_offset, self.window_stride = int(target_offset), window_stride
+        self.robot_in_labels = bool(robot_in_labels)
         self.mask_dir = Path(mask_dir) if mask_dir is not None else None
         self.commands = list(commands) if commands is not None else None
         self.hint = collect_command(self.root, episodes_per_command, collect_seed, collect_workers)
@@ -82,7 +85,8 @@ class EpisodeDataModule(L.LightningDataModule):
             raise ValueError(f"{self.root}: the train split has no episodes{' for ' + str(self.commands) if wanted else ''}")
         mean, std = joint_stats(train.episodes)
         if self.mode == "frames":
-            self.train_set, self.val_set = FrameDataset(train, self.subsample), FrameDataset(val, self.subsample)
+            self.train_set, self.val_set = (FrameDataset(split_store, self.subsample, self.robot_in_labels)
+                                             for split_store in (train, val))
         else:
             self.train_set = WindowDataset(train, self.window, self.subsample, mean, std, self.target_offset,
                                            self.window_stride)
