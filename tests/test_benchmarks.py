@@ -59,12 +59,15 @@ def test_denormal_sides_alternate_and_report_a_ratio():
     assert r["kept_s"]["median"] > 0 and r["flushed_s"]["median"] > 0
 
 
-def test_malloc_probe_runs_both_sides_on_real_frames(push_dataset):
-    """probe_malloc.py: the teacher's step under glibc's defaults and with freed blocks held; both report
-    their seconds, faults and system time per step (the figures are the measurement's, not checked)."""
+@pytest.mark.parametrize("work", ["teacher", "policy"])
+def test_malloc_probe_runs_both_sides(push_dataset, work):
+    """probe_malloc.py: the teacher's step on real frames (or a fresh policy's D and G step) under glibc's
+    defaults and with freed blocks held; both report their seconds, faults and system time per step
+    (the figures are the measurement's, not checked)."""
     for side in ("default", "held"):
-        out = subprocess.run([sys.executable, str(BENCH / "probe_malloc.py"), "--data", str(push_dataset), "--task",
-                              "push", "--scale", "tiny", "--malloc", side, "--steps", "2", "--warmup", "1",
+        out = subprocess.run([sys.executable, str(BENCH / "probe_malloc.py"), "--work", work, "--data", str(push_dataset),
+                              "--task", "push", "--scale", "tiny", "--malloc", side, "--steps", "2", "--warmup", "1",
                               "--threads", "1"], capture_output=True, text=True, timeout=600, check=True)
         r = json.loads(out.stdout.strip().splitlines()[-1])
-        assert r["malloc"] == side and r["steps"] == 2 and r["s_per_step"] > 0 and r["minor_faults_per_step"] >= 0
+        assert r["work"] == work and r["malloc"] == side and r["steps"] == 2
+        assert r["s_per_step"] > 0 and r["minor_faults_per_step"] >= 0
