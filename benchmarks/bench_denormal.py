@@ -67,6 +67,18 @@ def _batches(module: LitPolicy, data: str | None, n: int, batch: int, window: in
     return out
 
 
+def dg_step(module: LitPolicy, batch: dict[str, torch.Tensor]) -> None:
+    """D's loss forward and backward, then G's: the two halves of ``LitPolicy.training_step``,
+    without the optimiser steps."""
+    inp = module.inputs(batch)
+    fwd = module.visual_forward(inp)
+    if module.discriminator is not None:
+        module.zero_grad()
+        module.discriminator_losses(inp, fwd)["d"].backward()
+    module.zero_grad()
+    module.generator_losses(inp, fwd)["g"].backward()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ckpt", help="a trained policy checkpoint (the case that matters)")
@@ -87,13 +99,7 @@ def main() -> None:
     def step(batch) -> float:
         module.load_state_dict(weights)
         t = time.perf_counter()
-        inp = module.inputs(batch)
-        fwd = module.visual_forward(inp)
-        if module.discriminator is not None:
-            module.zero_grad()
-            module.discriminator_losses(inp, fwd)["d"].backward()
-        module.zero_grad()
-        module.generator_losses(inp, fwd)["g"].backward()
+        dg_step(module, batch)
         return time.perf_counter() - t
 
     def side(flush: bool):

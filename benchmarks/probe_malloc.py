@@ -65,7 +65,7 @@ def policy_step(args):
     """A policy checkpoint's D and G losses, forward and backward, on real windows (bench_denormal.py's step)."""
     import itertools
 
-    from bench_denormal import _batches, _module
+    from bench_denormal import _batches, _module, dg_step
 
     module = _module(args.ckpt).train()
     weights = {k: v.clone() for k, v in module.state_dict().items()}
@@ -74,14 +74,7 @@ def policy_step(args):
 
     def step() -> None:
         module.load_state_dict(weights)
-        batch = next(batches)
-        inp = module.inputs(batch)
-        fwd = module.visual_forward(inp)
-        if module.discriminator is not None:
-            module.zero_grad()
-            module.discriminator_losses(inp, fwd)["d"].backward()
-        module.zero_grad()
-        module.generator_losses(inp, fwd)["g"].backward()
+        dg_step(module, next(batches))
 
     return step
 
