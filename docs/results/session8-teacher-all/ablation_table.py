@@ -20,6 +20,10 @@ TABLES = [  # (task, its commands, [(metrics.csv, variant, the command that made
          "python train.py model=teacher task=push model.robot_in_labels=true"),
         (HERE / "metrics_push_teacher.csv", "**placed objects only (the new default)**",
          "python train.py model=tfa task=push (the main job's teacher, data/push_cpu/teachers/)"),
+        (HERE / "metrics_push_teacher_robot_seed1.csv", "robot in the labels, seed 1",
+         "python train.py model=teacher task=push seed=1 model.robot_in_labels=true"),
+        (HERE / "metrics_push_teacher_seed1.csv", "**placed objects only, seed 1**",
+         "python train.py model=teacher task=push seed=1"),
     ]),
 ]
 
