@@ -27,8 +27,7 @@ from pathlib import Path
 
 
 def teacher_step(args):
-    """``LitTeacher.training_step`` and an Adam step on the frames DataModule, as train.py builds them."""
-    import torch
+    """``LitTeacher.training_step`` and its optimizer's step on the frames DataModule, as train.py builds them."""
     from hydra import compose, initialize_config_dir
 
     from tfa_lightning.lit.datamodule import EpisodeDataModule
@@ -44,7 +43,7 @@ def teacher_step(args):
     dm.setup("fit")
     module = LitTeacher(tcfg, dm.data_info)
     module.log = lambda *a, **k: None  # no Trainer
-    opt = torch.optim.Adam(module.parameters(), lr=float(tcfg["lr"]))
+    opt = module.configure_optimizers()  # the optimizer train.py's Trainer steps
 
     def forever():
         while True:

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import resource
+import subprocess
+import sys
 
 import pytest
 import torch
 
-from tfa_lightning.core.cpu import cpu_settings
+from tfa_lightning.core.cpu import cpu_settings, hold_freed_memory
 
 
 def test_cpu_settings_flush_denormals_and_set_threads():
@@ -42,9 +44,6 @@ print((faults() - before) / 20)
 
 
 def _faults_per_step(mode: str) -> float:
-    import subprocess
-    import sys
-
     out = subprocess.run([sys.executable, "-c", _ALLOC, mode], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     return float(out.stdout.split()[-1])
@@ -54,8 +53,6 @@ def test_held_memory_takes_no_page_faults_for_a_steps_large_tensors():
     """A fresh process (mallopt acts on the whole process) making the same two 64 MB tensors each step:
     by default every step gets them as fresh pages from the kernel (one fault per 4 KB page); held,
     the freed blocks are reused and the steps take (almost) no faults."""
-    from tfa_lightning.core.cpu import hold_freed_memory
-
     if not hold_freed_memory():  # in this process too: harmless, and tells whether the C library is glibc
         pytest.skip("not glibc: mallopt is not there")
     pages = 2 * (64 << 20) // resource.getpagesize()

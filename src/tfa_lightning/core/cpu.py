@@ -12,9 +12,10 @@ Holding freed memory matters for speed too: glibc serves blocks over its mmap th
 tensors (the teacher's attention over 1024 regions for 10 queries) come back as fresh zeroed pages, one
 page fault per 4 KB. The task=all teacher spent a third of its time in the kernel (1041 s system
 against 2245 s user); held, its step went from 1.81-1.85 s to 1.16-1.24 s
-(``benchmarks/probe_malloc.py``) and the whole run from 32 to 17 minutes. The policy's step neither gains
-nor loses (0.38-0.43 s against 0.38-0.40 s). The price: the heap stays at its peak size until the
-process ends (the task=all teacher: 2.55 GB against 1.85 GB).
+(``benchmarks/probe_malloc.py``), and the whole run took 17 minutes against 32 (which shared the
+machine with tests for 8 of them). The policy's step neither gains nor loses (0.38-0.43 s against
+0.38-0.40 s). The price: the heap stays at its peak size until the process ends (the task=all
+teacher: 2.55 GB against 1.85 GB).
 """
 
 from __future__ import annotations
