@@ -22,6 +22,9 @@ blind: false
 # the paper's concatenation midway (models/encoder.py). Tried because the cpu-scale policies ignore the
 # command (val/command_gap ~ 0); at one seed it made rollouts worse (docs/results/session6-film/).
 command_film: false
+# experiment: how ||m' - m||^2 weights its pixels: uniform (the paper) | target (the teacher's mask pixels
+# weigh as much together as the rest of the frame: lit/policy.py masked_rec_loss)
+masked_rec: ${experiment.policy.masked_rec}
 # Sizes (REFERENCE.md, scaled by the scale group)
 image_size: ${scale.image_size}
 width: ${scale.width}

@@ -219,6 +219,7 @@ class WindowDataset(Dataset):
         if self.store.mask_dir is not None:
             mask = self.store.mask(i, steps).astype(np.float32) * (1 / 255)
             sample["masks"] = torch.from_numpy(frames * mask[:, None])
+            sample["mask"] = torch.from_numpy(mask)  # the mask itself: where m' must match m (masked_rec)
         return sample
 
 

@@ -47,9 +47,10 @@ MODEL_KEYS = (
     "name", "use_generator", "use_discriminator", "use_masks", "use_prior", "use_state", "image_size", "width",
     "z_dim", "lstm_hidden", "mdn_components", "norm", "generator_command", "z_dropout", "mdn_sigma_min",
     "loss_weights", "kl_per_pixel", "optim", "epochs", "sample_actions", "res_blocks", "visual_frames", "blind",
-    "command_film",
+    "command_film", "masked_rec",
 )  # fmt: skip
 LOSS_WEIGHTS = ("real", "fake", "noise", "gd", "rec", "rec_masked", "prior", "motor", "fea")
+MASKED_REC = ("uniform", "target")  # how ||m' - m||^2 weights its pixels (masked_rec_loss)
 DATA_INFO_KEYS = ("vocab_size", "n_objects", "n_colours", "image_size", "joint_stats")
 
 
@@ -87,6 +88,8 @@ def _check(model: dict[str, Any], data_info: dict[str, Any]) -> None:
         )
     if model["visual_frames"] is not None and int(model["visual_frames"]) < 1:
         raise ValueError(f"model.visual_frames={model['visual_frames']}: use null (all frames) or >= 1")
+    if model["masked_rec"] not in MASKED_REC:
+        raise ValueError(f"model.masked_rec={model['masked_rec']!r}: use one of {MASKED_REC}")
     if model["optim"]["scheduler"] not in ("none", "cosine"):
         raise ValueError(f"model.optim.scheduler={model['optim']['scheduler']!r}: use none or cosine")
 
@@ -117,6 +120,19 @@ def other_command(bow: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor] | None
     return bow[pick], keep
 
 
+def masked_rec_loss(m_prime: torch.Tensor, m: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
+    """||m' - m||^2 per pixel: uniform (the paper; ``mask`` None) or, with the teacher's ``mask`` [N, H, W]
+    (``masked_rec: target``), each pixel weighted by 1/2 + mask / (2 mean(mask)): the weights average 1,
+    and the target's pixels weigh as much together as the rest of the frame. Uniformly, a target on
+    ~0.4% of a 64 x 64 frame is ~0.4% of the loss, and G paints none: m' then teaches E nothing
+    about where the named object is (issue 13: m' centroid 15.9 px off, a fixed spot's 11.8)."""
+    err = (m_prime - m).pow(2)
+    if mask is None:
+        return err.mean()
+    share = mask / mask.flatten(1).mean(1).clamp_min(1e-6)[:, None, None]
+    return (err * (0.5 + 0.5 * share).unsqueeze(1)).mean()
+
+
 def _class_loss(out: DiscriminatorOutput, objects: torch.Tensor, colours: torch.Tensor) -> torch.Tensor:
     """-log P_D(s | X) - log P_D(c | X), averaged over the batch."""
     return F.cross_entropy(out.object_logits, objects) + F.cross_entropy(out.colour_logits, colours)
@@ -129,6 +145,7 @@ class LitPolicy(pl.LightningModule):
         model.setdefault("blind", False)  # checkpoints from before the switch read the command
         model.setdefault("command_film", False)  # and from before FiLM, by concatenation only
         model["loss_weights"].setdefault("rec_masked", 1.0)  # and from before the m term had its own weight
+        model.setdefault("masked_rec", "uniform")  # and from before the m term could weight the target
         _check(model, data_info)
         self.save_hyperparameters({"model": model, "data_info": data_info})
         self.automatic_optimization = False
@@ -191,6 +208,10 @@ class LitPolicy(pl.LightningModule):
                     "build the DataModule with a mask cache (model.teacher.ckpt or a trained teacher)"
                 )
             vis["m"] = batch["masks"].flatten(0, 1)
+            if self.cfg["masked_rec"] == "target":
+                if "mask" not in batch:
+                    raise KeyError("model.masked_rec=target needs batch['mask'], the teacher's mask (WindowDataset gives it)")
+                vis["mask"] = batch["mask"].flatten(0, 1)
         k = self.cfg["visual_frames"]
         if self.generator is not None and k is not None and k < t:
             picks = torch.rand(b, t, device=x.device).argsort(dim=1)[:, :k]
@@ -257,7 +278,8 @@ class LitPolicy(pl.LightningModule):
             # by rec_masked inside L_rec: the target covers ~0.4% of a 64 x 64 frame, so at weight 1 an empty m'
             # costs almost nothing and G learnt to draw none)
             losses["rec"] = sum(
-                F.mse_loss(prime, real) * (self.weights["rec_masked"] if kind == "masked" else 1.0)
+                self.weights["rec_masked"] * masked_rec_loss(prime, real, inp["vis"].get("mask"))
+                if kind == "masked" else F.mse_loss(prime, real)
                 for kind, real, prime in self._heads(inp, fwd, "prime")
             )
         if self.discriminator is not None:
