@@ -7,6 +7,8 @@ import math
 import pytest
 import torch
 
+from tfa_lightning.lit.policy import masked_rec_loss
+from tfa_lightning.models.generator import Generator
 from tfa_lightning.models.reconstruction_metrics import psnr, reconstruction_metrics, weighted_centroid
 from tfa_lightning.report.reconstruction import markdown, run_metrics
 
@@ -59,3 +61,53 @@ def test_the_report_reads_the_runs_figures_and_says_what_a_wrong_folder_is(tmp_p
     (tmp_path / "run" / "csv" / "metrics.csv").write_text("epoch,step,val/action_mse\n0,9,0.1\n")
     with pytest.raises(ValueError, match="logs none of val/x_psnr.*model=just_encoder"):
         run_metrics(tmp_path / "run")
+
+
+def _train_generator(masked_rec: str, steps: int = 150) -> tuple[float, float]:
+    """G learns m' from a z that holds a small target's position (the ideal E); returns the median m'
+    centroid distance and its fixed-spot baseline on new positions."""
+    torch.manual_seed(0)
+    size = 32
+    gen = Generator(size, 8, 4, masked=True)
+    opt = torch.optim.Adam(gen.parameters(), lr=3e-3)
+
+    def draw(n: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        pos = torch.randint(3, size - 3, (n, 2))
+        mask = torch.zeros(n, size, size)
+        for i, (r, c) in enumerate(pos.tolist()):
+            mask[i, r - 1:r + 2, c - 1:c + 2] = 1.0  # 9 of 1024 pixels: ~0.9% of the frame, as a target
+        m = mask[:, None] * torch.tensor([0.9, -0.8, -0.8])[None, :, None, None]  # a red object, masked frame
+        z = torch.cat([pos.float() / size * 2 - 1, torch.zeros(n, 2)], 1)
+        return z, m, mask
+
+    for _ in range(steps):
+        z, m, mask = draw(32)
+        _, m_prime = gen(z)
+        loss = masked_rec_loss(m_prime, m, mask if masked_rec == "target" else None)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    gen.eval()
+    z, m, _ = draw(64)
+    with torch.no_grad():
+        _, m_prime = gen(z)
+    out = reconstruction_metrics(m, m, m, m_prime)
+    return float(out["m_centroid_px"]), float(out["m_centroid_px_mean"])
+
+
+def test_target_weighted_masked_loss_makes_g_place_a_small_target_that_the_uniform_loss_leaves_out():
+    """issue 13: with ||m' - m||^2 uniform a target on 1% of the frame is 1% of the loss, and G paints the
+    empty frame (m' centroid no better than a fixed spot); masked_rec=target makes G draw it in place."""
+    uniform, baseline = _train_generator("uniform")
+    target, _ = _train_generator("target")
+    assert uniform > 0.8 * baseline, (uniform, baseline)
+    assert target < 0.5 * baseline and target < 0.5 * uniform, (target, uniform, baseline)
+    m = torch.zeros(2, 3, 8, 8)
+    mask = torch.zeros(2, 8, 8)
+    mask[:, 2, 2] = 1.0
+    m[:, :, 2, 2] = 1.0
+    # the weights average 1: an m' that misses the target by a unit everywhere costs 1 either way
+    assert abs(float(masked_rec_loss(m + 1, m, mask)) - 1.0) < 1e-6
+    # an empty m' costs the target's share uniformly, half the loss when the target is weighted
+    assert float(masked_rec_loss(torch.zeros_like(m), m, None)) == pytest.approx(1 / 64)
+    assert float(masked_rec_loss(torch.zeros_like(m), m, mask)) == pytest.approx(0.5 / 64 + 0.5)

@@ -51,6 +51,7 @@ loss_weights:
   prior: 0.0167             # 1/60: with kl_per_pixel this is the authors' KL / (H*W*3*60)
   motor: 1.0
   fea: 0.0                  # feature matching on f_D: available, off as in the paper's L_G
+  where: 0.0                # beyond the paper, with masks: a linear read-out of z -> the teacher's mask centroid
 kl_per_pixel: true          # KL divided by 3*H*W, the scale of the per-pixel L_rec (authors' code)
 optim:
   lr: ${experiment.policy.lr}                 # experiment: Adam, for both optimisers (D; E, G and motor)

@@ -41,7 +41,7 @@ from tfa_lightning.models.discriminator import Discriminator, DiscriminatorOutpu
 from tfa_lightning.models.encoder import Encoder, reparameterize
 from tfa_lightning.models.generator import Generator
 from tfa_lightning.models.motor import MotorNetwork
-from tfa_lightning.models.reconstruction_metrics import reconstruction_metrics
+from tfa_lightning.models.reconstruction_metrics import reconstruction_metrics, weighted_centroid
 
 MODEL_KEYS = (
     "name", "use_generator", "use_discriminator", "use_masks", "use_prior", "use_state", "image_size", "width",
@@ -49,7 +49,7 @@ MODEL_KEYS = (
     "loss_weights", "kl_per_pixel", "optim", "epochs", "sample_actions", "res_blocks", "visual_frames", "blind",
     "command_film", "masked_rec",
 )  # fmt: skip
-LOSS_WEIGHTS = ("real", "fake", "noise", "gd", "rec", "rec_masked", "prior", "motor", "fea")
+LOSS_WEIGHTS = ("real", "fake", "noise", "gd", "rec", "rec_masked", "prior", "motor", "fea", "where")
 MASKED_REC = ("uniform", "target")  # how ||m' - m||^2 weights its pixels (masked_rec_loss)
 DATA_INFO_KEYS = ("vocab_size", "n_objects", "n_colours", "image_size", "joint_stats")
 
@@ -88,6 +88,8 @@ def _check(model: dict[str, Any], data_info: dict[str, Any]) -> None:
         )
     if model["visual_frames"] is not None and int(model["visual_frames"]) < 1:
         raise ValueError(f"model.visual_frames={model['visual_frames']}: use null (all frames) or >= 1")
+    if float(model["loss_weights"]["where"]) and not model["use_masks"]:
+        raise ValueError(f"model {name}: loss_weights.where > 0 reads the teacher's masks: it needs use_masks=true")
     if model["masked_rec"] not in MASKED_REC:
         raise ValueError(f"model.masked_rec={model['masked_rec']!r}: use one of {MASKED_REC}")
     if model["optim"]["scheduler"] not in ("none", "cosine"):
@@ -133,6 +135,16 @@ def masked_rec_loss(m_prime: torch.Tensor, m: torch.Tensor, mask: torch.Tensor |
     return (err * (0.5 + 0.5 * share).unsqueeze(1)).mean()
 
 
+def where_loss(where: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """L_where (beyond the paper): ||where - centroid(mask)||^2, the read-out ``where`` [N, 2] of z against
+    the centroid of the teacher's mask [N, H, W] in (row, column) scaled to [-1, 1]. m' asks z for the
+    named object too, but through G: at the cpu scale z at the first frame (arm at home) did not hold
+    the target's position (a ridge probe's R^2 < 0) while the command moved mu by more than its spread."""
+    h, w = mask.shape[-2:]
+    scale = torch.tensor([h - 1, w - 1], dtype=mask.dtype, device=mask.device)
+    return F.mse_loss(where, weighted_centroid(mask) / scale * 2 - 1)
+
+
 def _class_loss(out: DiscriminatorOutput, objects: torch.Tensor, colours: torch.Tensor) -> torch.Tensor:
     """-log P_D(s | X) - log P_D(c | X), averaged over the batch."""
     return F.cross_entropy(out.object_logits, objects) + F.cross_entropy(out.colour_logits, colours)
@@ -146,6 +158,7 @@ class LitPolicy(pl.LightningModule):
         model.setdefault("command_film", False)  # and from before FiLM, by concatenation only
         model["loss_weights"].setdefault("rec_masked", 1.0)  # and from before the m term had its own weight
         model.setdefault("masked_rec", "uniform")  # and from before the m term could weight the target
+        model["loss_weights"].setdefault("where", 0.0)  # and from before L_where
         _check(model, data_info)
         self.save_hyperparameters({"model": model, "data_info": data_info})
         self.automatic_optimization = False
@@ -174,6 +187,8 @@ class LitPolicy(pl.LightningModule):
             model["z_dim"], model["lstm_hidden"], model["mdn_components"], out_dim=8,
             state_dim=8 if model["use_state"] else 0, z_dropout=model["z_dropout"], sigma_min=model["mdn_sigma_min"],
         )  # fmt: skip
+        # Beyond the paper: L_where, z -> where the teacher's mask is (its centroid), a linear read-out
+        self.where = torch.nn.Linear(model["z_dim"], 2) if self.weights["where"] else None
         stats = data_info["joint_stats"]
         self.register_buffer("joint_mean", torch.tensor(stats["mean"], dtype=torch.float32), persistent=False)
         self.register_buffer("joint_std", torch.tensor(stats["std"], dtype=torch.float32), persistent=False)
@@ -208,17 +223,19 @@ class LitPolicy(pl.LightningModule):
                     "build the DataModule with a mask cache (model.teacher.ckpt or a trained teacher)"
                 )
             vis["m"] = batch["masks"].flatten(0, 1)
-            if self.cfg["masked_rec"] == "target":
+            if self.cfg["masked_rec"] == "target" or self.where is not None:
                 if "mask" not in batch:
-                    raise KeyError("model.masked_rec=target needs batch['mask'], the teacher's mask (WindowDataset gives it)")
+                    raise KeyError("model.masked_rec=target and loss_weights.where need batch['mask'], the teacher's "
+                                   "mask (WindowDataset gives it)")
                 vis["mask"] = batch["mask"].flatten(0, 1)
+        mask = vis.get("mask")
         k = self.cfg["visual_frames"]
         if self.generator is not None and k is not None and k < t:
             picks = torch.rand(b, t, device=x.device).argsort(dim=1)[:, :k]
             index = (picks + t * torch.arange(b, device=x.device)[:, None]).flatten()
             vis = {key: v[index] for key, v in vis.items() if key != "index"} | {"index": index}
         return {
-            "B": b, "T": t, "x": x, "bow": bow, "vis": vis, "targets": batch["targets"],
+            "B": b, "T": t, "x": x, "bow": bow, "vis": vis, "targets": batch["targets"], "mask": mask,
             "states": batch["states"] if self.cfg["use_state"] else None,
         }  # fmt: skip
 
@@ -268,6 +285,8 @@ class LitPolicy(pl.LightningModule):
         params, _ = self.motor(fwd["z"].view(b, t, -1), joint_state=inp["states"])
         # eq. 14, L_motor: -log sum_i alpha_i N(J; mu_i, sigma_i) of the expert's joint targets J
         losses = {"motor": params.nll(inp["targets"]).mean()}
+        if self.where is not None:
+            losses["where"] = where_loss(self.where(fwd["z"]), inp["mask"])
         if fwd["logvar"] is not None:
             # eq. 12, L_prior: KL(E(x, I_c) || N(0, I)) in closed form (per pixel with kl_per_pixel)
             mu, logvar = fwd["mu"], fwd["logvar"]
