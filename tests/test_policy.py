@@ -464,3 +464,42 @@ def test_agent_context_reads_the_training_window_from_a_zero_state():
     longer = np.stack([carried.act(f) for f in frames])
     np.testing.assert_allclose(longer[:3], acted[:3], rtol=1e-5, atol=1e-6)  # the same until the window is full
     assert not np.allclose(longer[3:], acted[3:])  # then the carried state remembers more
+
+
+def test_target_weighted_m_term_and_l_where_are_their_formulas_and_l_where_learns():
+    """masked_rec=target weights ||m' - m||^2 by the teacher's mask; L_where (beyond the paper) reads the
+    mask's centroid out of z. Both are the stated formulas, L_where falls in training, and each asks for
+    what it needs with a clear error."""
+    from tfa_lightning.lit.policy import masked_rec_loss, where_loss
+    from tfa_lightning.models.reconstruction_metrics import weighted_centroid
+
+    def with_mask(ws):
+        return [w | {"mask": (w["masks"] > -1).all(1).float()} for w in ws]  # the square: where m keeps x
+
+    torch.manual_seed(0)
+    weights = {**model_config("tfa")["loss_weights"], "where": 2.0, "rec_masked": 3.0}
+    module = LitPolicy(model_config("tfa", masked_rec="target", loss_weights=weights), DATA_INFO).eval()
+    batch = next(iter(DataLoader(with_mask(windows(4)), batch_size=4)))
+    losses, fwd = _losses(module, batch)
+    mask = batch["mask"].flatten(0, 1)
+    centroid = weighted_centroid(mask) / (SIZE - 1) * 2 - 1
+    torch.testing.assert_close(losses["where"], ((module.where(fwd["z"]) - centroid) ** 2).mean())
+    torch.testing.assert_close(losses["where"], where_loss(module.where(fwd["z"]), mask))
+    x, m = batch["frames"].flatten(0, 1), batch["masks"].flatten(0, 1)
+    torch.testing.assert_close(losses["rec"], ((fwd["x_prime"] - x) ** 2).mean()
+                               + 3.0 * masked_rec_loss(fwd["m_prime"], m, mask))
+    assert float(masked_rec_loss(fwd["m_prime"], m, mask)) != pytest.approx(float(((fwd["m_prime"] - m) ** 2).mean()))
+
+    module = LitPolicy(model_config("tfa", masked_rec="target", loss_weights=weights), DATA_INFO)
+    history = Losses()
+    trainer(max_steps=40, callbacks=[history]).fit(module, DataLoader(with_mask(windows(32)), batch_size=8,
+                                                                      shuffle=True))
+    first, last = np.mean([h["where"] for h in history.history[:5]]), np.mean([h["where"] for h in history.history[-5:]])
+    assert last < 0.5 * first, (first, last)
+
+    with pytest.raises(ValueError, match="use_masks"):
+        LitPolicy(model_config("wo_tfa", loss_weights={**weights, "rec_masked": 1.0}), DATA_INFO)
+    with pytest.raises(ValueError, match="masked_rec='pixels'"):
+        LitPolicy(model_config("tfa", masked_rec="pixels"), DATA_INFO)
+    with pytest.raises(KeyError, match="batch\\['mask'\\]"):
+        LitPolicy(model_config("tfa", masked_rec="target"), DATA_INFO).inputs({k: v for k, v in batch.items() if k != "mask"})
