@@ -7,6 +7,7 @@ policy:
   rec_weight: 1.0         # L_rec
   rec_masked: 1.0         # weight of ||m' - m||^2 inside L_rec (the paper's: 1)
   masked_rec: uniform
+  augment_shift: 0
   generator_command: true # I_c concatenated midway in G, as the authors' code
   gd_weight: 1.0
   visual_frames: null

@@ -25,6 +25,8 @@ command_film: false
 # experiment: how ||m' - m||^2 weights its pixels: uniform (the paper) | target (the teacher's mask pixels
 # weigh as much together as the rest of the frame: lit/policy.py masked_rec_loss)
 masked_rec: ${experiment.policy.masked_rec}
+# experiment, beyond the paper: shift each training window by up to this many pixels (0: off; models/augment.py)
+augment_shift: ${experiment.policy.augment_shift}
 # Sizes (REFERENCE.md, scaled by the scale group)
 image_size: ${scale.image_size}
 width: ${scale.width}

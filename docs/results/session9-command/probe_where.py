@@ -5,7 +5,8 @@ For each policy checkpoint: mu = E(x_0, I_c) on the first frame of every episode
 from mu to the centroid of the teacher's mask m_0 (the target as the teacher sees it), fitted on the
 train episodes, scored on the validation episodes (R^2, median error in px, against the train-mean
 position). Then the same validation frames with the next push command's words: how far that moves the
-ridge's prediction and mu itself (over mu's spread across scenes).
+ridge's prediction and mu itself (over mu's spread across scenes). A policy trained with L_where
+(``model.loss_weights.where``) has its own read-out of the position: its median error on the validation and the train first frames is the last column.
 
     python docs/results/session9-command/probe_where.py DATASET TEACHER_CKPT POLICY_CKPT [POLICY_CKPT ...]
 """
@@ -72,10 +73,12 @@ def main() -> None:
     xv, yv, cv = first_frames(root, masks, split["val"])
     swapped = [PUSH[(PUSH.index(c) + 1) % len(PUSH)] for c in cv]
     base = np.median(np.linalg.norm(yv - yt.mean(0), axis=1))
-    print(f"{len(xt)} train / {len(xv)} validation first frames; mean-position baseline: median {base:.2f} px\n")
+    base_t = np.median(np.linalg.norm(yt - yt.mean(0), axis=1))
+    print(f"{len(xt)} train / {len(xv)} validation first frames; mean-position baseline: median {base:.2f} px "
+          f"(train: {base_t:.2f} px)\n")
     print("| policy | R^2 (val) | median error (px) | prediction moved by another command (px) "
-          "| mu moved / mu's spread |")
-    print("|---|---|---|---|---|")
+          "| mu moved / mu's spread | L_where read-out: median error, val / train (px) |")
+    print("|---|---|---|---|---|---|")
     for path in a.policies:
         policy = load_policy(path)
         zt, zv, zs = mus(policy, xt, ct), mus(policy, xv, cv), mus(policy, xv, swapped)
@@ -83,8 +86,16 @@ def main() -> None:
         pv, ps = predict(w, zv), predict(w, zs)
         r2 = 1 - ((pv - yv) ** 2).sum() / ((yv - yv.mean(0)) ** 2).sum()
         moved = np.linalg.norm(zs - zv, axis=1).mean() / np.linalg.norm(zv - zv.mean(0), axis=1).mean()
+        head = "-"
+        if policy.where is not None:  # its (row, column) in [-1, 1] -> pixels
+            errors = []
+            for z, y in ((zv, yv), (zt, yt)):
+                with torch.no_grad():
+                    rc = (policy.where(torch.from_numpy(z)).numpy() + 1) / 2 * (np.array(xv.shape[1:3]) - 1)
+                errors.append(f"{np.median(np.linalg.norm(rc - y, axis=1)):.2f}")
+            head = " / ".join(errors)
         print(f"| {path} | {r2:.3f} | {np.median(np.linalg.norm(pv - yv, axis=1)):.2f} "
-              f"| {np.median(np.linalg.norm(ps - pv, axis=1)):.2f} | {moved:.3f} |")
+              f"| {np.median(np.linalg.norm(ps - pv, axis=1)):.2f} | {moved:.3f} | {head} |")
 
 
 if __name__ == "__main__":

@@ -37,6 +37,7 @@ import torch.nn.functional as F
 from omegaconf import DictConfig, OmegaConf
 
 from tfa_lightning.core.checkpoints import read_checkpoint
+from tfa_lightning.models.augment import random_shift
 from tfa_lightning.models.discriminator import Discriminator, DiscriminatorOutput
 from tfa_lightning.models.encoder import Encoder, reparameterize
 from tfa_lightning.models.generator import Generator
@@ -47,7 +48,7 @@ MODEL_KEYS = (
     "name", "use_generator", "use_discriminator", "use_masks", "use_prior", "use_state", "image_size", "width",
     "z_dim", "lstm_hidden", "mdn_components", "norm", "generator_command", "z_dropout", "mdn_sigma_min",
     "loss_weights", "kl_per_pixel", "optim", "epochs", "sample_actions", "res_blocks", "visual_frames", "blind",
-    "command_film", "masked_rec",
+    "command_film", "masked_rec", "augment_shift",
 )  # fmt: skip
 LOSS_WEIGHTS = ("real", "fake", "noise", "gd", "rec", "rec_masked", "prior", "motor", "fea", "where")
 MASKED_REC = ("uniform", "target")  # how ||m' - m||^2 weights its pixels (masked_rec_loss)
@@ -159,6 +160,7 @@ class LitPolicy(pl.LightningModule):
         model["loss_weights"].setdefault("rec_masked", 1.0)  # and from before the m term had its own weight
         model.setdefault("masked_rec", "uniform")  # and from before the m term could weight the target
         model["loss_weights"].setdefault("where", 0.0)  # and from before L_where
+        model.setdefault("augment_shift", 0)  # and from before random shifts
         _check(model, data_info)
         self.save_hyperparameters({"model": model, "data_info": data_info})
         self.automatic_optimization = False
@@ -209,6 +211,10 @@ class LitPolicy(pl.LightningModule):
         those per-frame losses. ``bow`` is the networks' input I_c (:meth:`command_input`);
         ``object`` and ``colour``, D's classes, are always the command's.
         """
+        shift = int(self.cfg["augment_shift"]) if self.training else 0
+        if shift:  # the same random shift for a window's frames, masked frames and masks
+            keys = [k for k in ("frames", "masks", "mask") if k in batch]
+            batch = {**batch, **dict(zip(keys, random_shift([batch[k] for k in keys], shift)))}
         frames = batch["frames"]
         b, t = frames.shape[:2]
         x, bow = frames.flatten(0, 1), self.command_input(batch["bow"]).repeat_interleave(t, 0)
@@ -390,6 +396,10 @@ class LitPolicy(pl.LightningModule):
         """Motor NLL and the action MSE (denormalised, rad; gripper in [0, 1]) of the mode, z = mu; with
         G, how well it rebuilds each window's last frame (``models.reconstruction_metrics``: x' PSNR and
         m' centroid distance, each beside its baseline; medians per batch, averaged over batches)."""
+        shift = int(self.cfg["augment_shift"]) if self.training else 0
+        if shift:  # the same random shift for a window's frames, masked frames and masks
+            keys = [k for k in ("frames", "masks", "mask") if k in batch]
+            batch = {**batch, **dict(zip(keys, random_shift([batch[k] for k in keys], shift)))}
         frames = batch["frames"]
         b, t = frames.shape[:2]
         bow = self.command_input(batch["bow"]).repeat_interleave(t, 0)
