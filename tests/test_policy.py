@@ -503,3 +503,34 @@ def test_target_weighted_m_term_and_l_where_are_their_formulas_and_l_where_learn
         LitPolicy(model_config("tfa", masked_rec="pixels"), DATA_INFO)
     with pytest.raises(KeyError, match="batch\\['mask'\\]"):
         LitPolicy(model_config("tfa", masked_rec="target"), DATA_INFO).inputs({k: v for k, v in batch.items() if k != "mask"})
+
+
+def test_random_shift_moves_a_windows_frames_and_masks_together_in_training_only():
+    """augment_shift: one random offset per window, the same for its frames, masked frames and mask, within
+    the pad; validation and the agent (eval mode) see the frames as recorded."""
+    from tfa_lightning.models.augment import random_shift
+
+    frames = torch.zeros(3, T, 3, SIZE, SIZE)
+    frames[:, :, :, 10, 12] = 1.0  # one bright pixel per frame
+    mask = frames[:, :, 0].clone()
+    shifted = random_shift([frames, frames * 0.5], 3, torch.Generator().manual_seed(1))[0]
+    a, b, c = random_shift([frames, frames * 0.5, mask], 3, torch.Generator().manual_seed(1))
+    assert torch.equal(a, shifted)  # the offsets come from the generator alone
+    for i in range(3):
+        where = a[i, 0, 0].nonzero().tolist()
+        assert len(where) == 1 and abs(where[0][0] - 10) <= 3 and abs(where[0][1] - 12) <= 3
+        assert all(a[i, t, 0].nonzero().tolist() == where for t in range(T))  # one offset per window
+        assert b[i, 0, 0].nonzero().tolist() == where and c[i, 0].nonzero().tolist() == where
+    offsets = {tuple(a[i, 0, 0].nonzero()[0].tolist()) for i in range(3)}
+    assert len(offsets) > 1  # windows get their own offsets
+    assert random_shift([frames], 0)[0] is frames
+    with pytest.raises(ValueError, match="every tensor must be"):
+        random_shift([frames, mask[:, :2]], 2)
+
+    module = LitPolicy(model_config("tfa", augment_shift=3), DATA_INFO)
+    batch = next(iter(DataLoader(windows(4), batch_size=4)))
+    module.train()
+    inp = module.inputs(batch)
+    assert not torch.equal(inp["x"], batch["frames"].flatten(0, 1))
+    module.eval()
+    assert torch.equal(module.inputs(batch)["x"], batch["frames"].flatten(0, 1))
