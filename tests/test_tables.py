@@ -201,6 +201,25 @@ def test_runs_merge_into_the_mean_over_training_seeds_and_a_paired_test(tmp_path
         tables.merge_seeds(tables.combine([tmp_path]))
 
 
+def test_label_makes_two_variants_of_one_model_two_methods_and_leaves_the_baselines_alone(tmp_path, capsys):
+    """--label FOLDER NAME: runs of the same model (both "tfa") with and without an option compared as two
+    methods on the same scenes; the expert row beside one of them keeps its name."""
+    yes, no = [True] * 10, [False] * 10
+    _run(tmp_path / "plain", "tfa", 0, [yes, no, no, no])
+    _run(tmp_path / "shift", "tfa", 0, [yes, yes, yes, no])
+    push = [c.sentence for c in commands_for_task("push")]
+    tables.write_results(tmp_path / "shift" / "expert", tables.results_payload(
+        {"benign": [_rec(s, e, True) for s in push for e in range(10)]}, {"method": "expert"}))
+    with pytest.raises(ValueError, match="two benign results of tfa for training seed/checkpoint 0"):
+        tables.merge_seeds(tables.combine([tmp_path]))  # unlabelled, they are one method twice
+    tables.main([str(tmp_path), "--label", str(tmp_path / "shift"), "tfa_shift", "--compare", "tfa_shift", "tfa"])
+    out = capsys.readouterr().out
+    assert "| benign | tfa_shift | 100.0" in out and "| benign | tfa | 100.0" in out and "| benign | expert | " in out
+    assert "| benign | tfa_shift | tfa | 40 | 75.0 | 25.0 | 20 | 0 |" in out
+    with pytest.raises(FileNotFoundError, match="--label nowhere: no such folder"):
+        tables.main([str(tmp_path), "--label", "nowhere", "x"])
+
+
 def test_the_tables_note_states_the_worlds_wrong_move():
     assert f"no other object moved more than {100 * WRONG_MOVE:.0f} cm" in tables.SUCCESS_NOTE
 

@@ -335,8 +335,13 @@ def load_results(path: str | Path) -> dict[str, Any]:
     return data
 
 
-def combine(paths: Iterable[str | Path], seed_range: str = "test") -> list[dict[str, Any]]:
+def combine(paths: Iterable[str | Path], seed_range: str = "test",
+            labels: Sequence[tuple[str | Path, str]] = ()) -> list[dict[str, Any]]:
     """Table rows of several runs (results.json files or folders holding them, searched recursively).
+
+    ``labels`` [(folder, name)]: the trained policies' rows from results under ``folder`` are called
+    ``name`` (two variants of one model, e.g. with and without an option, as two methods; the expert,
+    random and blind-expert rows beside them keep their names).
 
     Only results of ``seed_range`` are taken: a file named on purpose from another range is an
     error; one found in a folder (e.g. the rollout checks of a run, on validation seeds) is left
@@ -364,7 +369,13 @@ def combine(paths: Iterable[str | Path], seed_range: str = "test") -> list[dict[
                                  f"or ask for a {found} table (--seeds {found})")
             left_out.append(f"{f} ({found})")
             continue
-        rows += table_rows(payload, source=str(f))
+        new = table_rows(payload, source=str(f))
+        for folder, name in labels:
+            if f.resolve().is_relative_to(Path(folder).resolve()):
+                for r in new:
+                    if r["training_seed"] is not None or r["ckpt"] is not None:
+                        r["method"] = name
+        rows += new
     if left_out:
         print(f"WARNING: left out {len(left_out)} results.json of another seed range than {seed_range!r} "
               "(validation-range results chose checkpoints; they never go into a test table):\n  "
@@ -532,9 +543,15 @@ def main(argv: Sequence[str] | None = None) -> None:
                                                         "(default test; val for tuning)")
     parser.add_argument("--compare", nargs=2, action="append", metavar=("A", "B"),
                         help="paired test of methods A and B (repeatable; default: every pair of trained methods)")
+    parser.add_argument("--label", nargs=2, action="append", default=[], metavar=("FOLDER", "NAME"),
+                        help="call the trained policy of the results under FOLDER NAME (repeatable): two variants "
+                             "of one model as two methods")
     parser.add_argument("--csv", help="also write the merged table as CSV here")
     args = parser.parse_args(argv)
-    rows = merge_seeds(combine(args.paths, seed_range=args.seeds))
+    for folder, _ in args.label:
+        if not Path(folder).is_dir():
+            raise FileNotFoundError(f"--label {folder}: no such folder (give one of the result folders passed)")
+    rows = merge_seeds(combine(args.paths, seed_range=args.seeds, labels=args.label))
     print(markdown(rows), end="")
     tests = comparisons(rows, [tuple(p) for p in args.compare] if args.compare else None)
     if tests:
