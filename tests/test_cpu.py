@@ -36,10 +36,12 @@ def faults():
     return resource.getrusage(resource.RUSAGE_SELF).ru_minflt
 for _ in range(5):  # warm-up: the heap grows to the step's peak once
     x = torch.ones(16 << 20); y = x * 2; del x, y  # 64 MB each, over glibc's largest mmap threshold (32 MB)
-before = faults()
-for _ in range(20):
+steps = []
+for _ in range(21):
+    before = faults()
     x = torch.ones(16 << 20); y = x * 2; del x, y
-print((faults() - before) / 20)
+    steps.append(faults() - before)
+print(sorted(steps)[10])  # the median step: a machine that pages out idle memory (DAMON) adds a few faulty steps
 """
 
 
@@ -52,7 +54,9 @@ def _faults_per_step(mode: str) -> float:
 def test_held_memory_takes_no_page_faults_for_a_steps_large_tensors():
     """A fresh process (mallopt acts on the whole process) making the same two 64 MB tensors each step:
     by default every step gets them as fresh pages from the kernel (one fault per 4 KB page); held,
-    the freed blocks are reused and the steps take (almost) no faults."""
+    the freed blocks are reused and the steps take (almost) no faults. Per-step medians: under load, a
+    kernel that pages out cold memory (DAMON reclaim, on this project's machines) faults some held steps
+    too (a mean of 7.5% of the pages, measured with two training runs beside the tests)."""
     if not hold_freed_memory():  # in this process too: harmless, and tells whether the C library is glibc
         pytest.skip("not glibc: mallopt is not there")
     pages = 2 * (64 << 20) // resource.getpagesize()
