@@ -490,6 +490,10 @@ def test_target_weighted_m_term_and_l_where_are_their_formulas_and_l_where_learn
                                + 3.0 * masked_rec_loss(fwd["m_prime"], m, mask))
     assert float(masked_rec_loss(fwd["m_prime"], m, mask)) != pytest.approx(float(((fwd["m_prime"] - m) ** 2).mean()))
 
+    uniform = LitPolicy(model_config("tfa", loss_weights=weights), DATA_INFO).eval()  # L_where alone
+    losses, fwd = _losses(uniform, batch)
+    torch.testing.assert_close(losses["rec"], ((fwd["x_prime"] - x) ** 2).mean() + 3.0 * ((fwd["m_prime"] - m) ** 2).mean())
+
     module = LitPolicy(model_config("tfa", masked_rec="target", loss_weights=weights), DATA_INFO)
     history = Losses()
     trainer(max_steps=40, callbacks=[history]).fit(module, DataLoader(with_mask(windows(32)), batch_size=8,

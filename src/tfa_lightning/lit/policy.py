@@ -302,8 +302,9 @@ class LitPolicy(pl.LightningModule):
             # eq. 13, L_rec: ||x' - x||^2 + ||m' - m||^2 (per pixel; the m term with the masked branch, weighted
             # by rec_masked inside L_rec: the target covers ~0.4% of a 64 x 64 frame, so at weight 1 an empty m'
             # costs almost nothing and G learnt to draw none)
+            weigh = inp["vis"]["mask"] if self.cfg["masked_rec"] == "target" else None
             losses["rec"] = sum(
-                self.weights["rec_masked"] * masked_rec_loss(prime, real, inp["vis"].get("mask"))
+                self.weights["rec_masked"] * masked_rec_loss(prime, real, weigh)
                 if kind == "masked" else F.mse_loss(prime, real)
                 for kind, real, prime in self._heads(inp, fwd, "prime")
             )
@@ -396,10 +397,6 @@ class LitPolicy(pl.LightningModule):
         """Motor NLL and the action MSE (denormalised, rad; gripper in [0, 1]) of the mode, z = mu; with
         G, how well it rebuilds each window's last frame (``models.reconstruction_metrics``: x' PSNR and
         m' centroid distance, each beside its baseline; medians per batch, averaged over batches)."""
-        shift = int(self.cfg["augment_shift"]) if self.training else 0
-        if shift:  # the same random shift for a window's frames, masked frames and masks
-            keys = [k for k in ("frames", "masks", "mask") if k in batch]
-            batch = {**batch, **dict(zip(keys, random_shift([batch[k] for k in keys], shift)))}
         frames = batch["frames"]
         b, t = frames.shape[:2]
         bow = self.command_input(batch["bow"]).repeat_interleave(t, 0)
