@@ -14,30 +14,28 @@ ridge's prediction and mu itself (over mu's spread across scenes). A policy trai
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from tfa_lightning.core.commands import COMMANDS
-from tfa_lightning.data.episode import read_png
+from tfa_lightning.data.episode import read_episode, read_png
 from tfa_lightning.data.manifest import read_manifest
 from tfa_lightning.lit.mask_cache import build_mask_cache
 from tfa_lightning.lit.policy import load_policy
 from tfa_lightning.models.reconstruction_metrics import weighted_centroid
 
-BY_SENTENCE = {c.sentence: c for c in COMMANDS}
 PUSH = [c for c in COMMANDS if c.task == "push"]
 
 
 def first_frames(root: Path, masks: Path, names: list[str]):
     frames, centroids, commands = [], [], []
     for n in names:
-        meta = json.loads((root / n / "meta.json").read_text())
-        frames.append(read_png(root / n / "frames" / "000000.png", "frames", tuple(meta["image_size"])))
+        episode = read_episode(root / n, images=False)
+        frames.append(read_png(root / n / "frames" / "000000.png", "frames", tuple(episode.meta["image_size"])))
         centroids.append(np.load(masks / f"{n}.npy")[0].astype(np.float32))
-        commands.append(BY_SENTENCE[meta["command"]])
+        commands.append(episode.command)
     c = weighted_centroid(torch.from_numpy(np.stack(centroids))).numpy()
     return np.stack(frames), c, commands
 

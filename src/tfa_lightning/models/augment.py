@@ -2,8 +2,9 @@
 
 Each window is padded by ``pad`` pixels (edges replicated) and cropped back at a random offset, the
 same offset for all its frames and for its masks, so a window stays a consistent clip of one scene.
-With a few hundred scenes the encoder can otherwise fit where each training scene's objects are
-instead of learning to find the named one (session 9's probe: docs/results/session9-command/).
+Tried because with a few hundred scenes the encoder fits where each training scene's objects are
+instead of learning to find the named one. At 4 px on push it hurt: 8.8 +- 3.5% strict on test over two
+training seeds against 38.8% unshifted (docs/results/session9-command/), so it is off by default.
 """
 
 from __future__ import annotations

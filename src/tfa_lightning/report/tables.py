@@ -335,6 +335,12 @@ def load_results(path: str | Path) -> dict[str, Any]:
     return data
 
 
+def trained(row: dict[str, Any]) -> bool:
+    """Whether a table row is a trained policy's (it names a training seed or a checkpoint), not the
+    expert's, the command-blind expert's or the random policy's."""
+    return row["training_seed"] is not None or row["ckpt"] is not None
+
+
 def combine(paths: Iterable[str | Path], seed_range: str = "test",
             labels: Sequence[tuple[str | Path, str]] = ()) -> list[dict[str, Any]]:
     """Table rows of several runs (results.json files or folders holding them, searched recursively).
@@ -373,7 +379,7 @@ def combine(paths: Iterable[str | Path], seed_range: str = "test",
         for folder, name in labels:
             if f.resolve().is_relative_to(Path(folder).resolve()):
                 for r in new:
-                    if r["training_seed"] is not None or r["ckpt"] is not None:
+                    if trained(r):
                         r["method"] = name
         rows += new
     if left_out:
@@ -399,10 +405,9 @@ def _replicates(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     results for the same one are an error. The expert and the random policies do not depend on
     a training seed: their rows pool into one, each scene once.
     """
-    trained = [r for r in rows if r["training_seed"] is not None or r["ckpt"] is not None]
-    pooled = [r for r in rows if r["training_seed"] is None and r["ckpt"] is None]
+    pooled = [r for r in rows if not trained(r)]
     out: dict[Any, dict[str, Any]] = {}
-    for r in trained:
+    for r in filter(trained, rows):
         ident = r["training_seed"] if r["training_seed"] is not None else r["ckpt"]
         if ident in out and out[ident]["records"] != r["records"]:
             raise ValueError(f"two {r['condition']} results of {r['method']} for training seed/checkpoint {ident}: "
@@ -516,9 +521,8 @@ def comparisons(rows: Sequence[dict[str, Any]], pairs: Sequence[tuple[str, str]]
     out = []
     for condition in dict.fromkeys(r["condition"] for r in rows):
         methods = [r["method"] for r in rows if r["condition"] == condition]
-        trained = [m for m in methods if any(rep["training_seed"] is not None or rep["ckpt"] is not None
-                                             for r in rows if r["method"] == m for rep in r["replicates"])]
-        for a, b in pairs if pairs is not None else combinations(trained, 2):
+        learnt = [m for m in methods if any(trained(rep) for r in rows if r["method"] == m for rep in r["replicates"])]
+        for a, b in pairs if pairs is not None else combinations(learnt, 2):
             result = paired(rows, a, b, condition)
             if result is not None:
                 out.append(result)
