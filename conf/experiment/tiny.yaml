@@ -7,6 +7,8 @@ policy:
   rec_weight: 1.0         # L_rec
   rec_masked: 1.0         # weight of ||m' - m||^2 inside L_rec (the paper's: 1)
   masked_rec: uniform
+  encoder_keypoints: false  # spatial softmax keypoints into E's heads (models/encoder.py; beyond the paper)
+  where_shift: 0
   augment_shift: 0
   generator_command: true # I_c concatenated midway in G, as the authors' code
   gd_weight: 1.0

@@ -22,11 +22,17 @@ blind: false
 # the paper's concatenation midway (models/encoder.py). Tried because the cpu-scale policies ignore the
 # command (val/command_gap ~ 0); at one seed it made rollouts worse (docs/results/session6-film/).
 command_film: false
+# experiment, beyond the paper: E's mu/logvar heads also read a spatial softmax (each channel's expected
+# x, y) of the first map after the command joins (models/encoder.py SpatialSoftmax)
+encoder_keypoints: ${experiment.policy.encoder_keypoints}
 # experiment: how ||m' - m||^2 weights its pixels: uniform (the paper) | target (the teacher's mask pixels
 # weigh as much together as the rest of the frame: lit/policy.py masked_rec_loss)
 masked_rec: ${experiment.policy.masked_rec}
 # experiment, beyond the paper: shift each training window by up to this many pixels (0: off; models/augment.py)
 augment_shift: ${experiment.policy.augment_shift}
+# experiment, beyond the paper: L_where reads E on a copy of the visual frames shifted by up to this many
+# pixels with their masks (0: on the frames as they are; lit/policy.py LitPolicy._where)
+where_shift: ${experiment.policy.where_shift}
 # Sizes (REFERENCE.md, scaled by the scale group)
 image_size: ${scale.image_size}
 width: ${scale.width}

@@ -48,7 +48,7 @@ MODEL_KEYS = (
     "name", "use_generator", "use_discriminator", "use_masks", "use_prior", "use_state", "image_size", "width",
     "z_dim", "lstm_hidden", "mdn_components", "norm", "generator_command", "z_dropout", "mdn_sigma_min",
     "loss_weights", "kl_per_pixel", "optim", "epochs", "sample_actions", "res_blocks", "visual_frames", "blind",
-    "command_film", "masked_rec", "augment_shift",
+    "command_film", "masked_rec", "augment_shift", "encoder_keypoints", "where_shift",
 )  # fmt: skip
 LOSS_WEIGHTS = ("real", "fake", "noise", "gd", "rec", "rec_masked", "prior", "motor", "fea", "where")
 MASKED_REC = ("uniform", "target")  # how ||m' - m||^2 weights its pixels (masked_rec_loss)
@@ -161,6 +161,8 @@ class LitPolicy(pl.LightningModule):
         model.setdefault("masked_rec", "uniform")  # and from before the m term could weight the target
         model["loss_weights"].setdefault("where", 0.0)  # and from before L_where
         model.setdefault("augment_shift", 0)  # and from before random shifts
+        model.setdefault("encoder_keypoints", False)  # and from before E's spatial softmax
+        model.setdefault("where_shift", 0)  # and from before L_where on shifted frames
         _check(model, data_info)
         self.save_hyperparameters({"model": model, "data_info": data_info})
         self.automatic_optimization = False
@@ -173,7 +175,7 @@ class LitPolicy(pl.LightningModule):
         res = int(model["res_blocks"])
         self.encoder = Encoder(
             size, width, model["z_dim"], vocab, norm, stochastic=model["use_prior"], res_blocks=res,
-            film=bool(model["command_film"]),
+            film=bool(model["command_film"]), keypoints=bool(model["encoder_keypoints"]),
         )
         self.generator = (
             Generator(size, width, model["z_dim"], vocab if model["generator_command"] else 0, model["use_masks"], norm)
@@ -292,7 +294,7 @@ class LitPolicy(pl.LightningModule):
         # eq. 14, L_motor: -log sum_i alpha_i N(J; mu_i, sigma_i) of the expert's joint targets J
         losses = {"motor": params.nll(inp["targets"]).mean()}
         if self.where is not None:
-            losses["where"] = where_loss(self.where(fwd["z"]), inp["mask"])
+            losses["where"] = self._where(inp, fwd)
         if fwd["logvar"] is not None:
             # eq. 12, L_prior: KL(E(x, I_c) || N(0, I)) in closed form (per pixel with kl_per_pixel)
             mu, logvar = fwd["mu"], fwd["logvar"]
@@ -312,6 +314,20 @@ class LitPolicy(pl.LightningModule):
             losses.update(self._adversarial(inp, fwd))
         losses["g"] = sum(self.weights[k] * v for k, v in losses.items())  # rec_masked is inside L_rec
         return losses
+
+    def _where(self, inp: dict[str, Any], fwd: dict[str, Any]) -> torch.Tensor:
+        """L_where on z of every frame, or with ``where_shift`` (training only) on E's mu of a copy of the
+        visual frames, each shifted at random with its mask, so the label moves with the frame: an
+        equivariant augmentation. The motor still sees the frames unshifted, so the absolute positions
+        the joint targets depend on stay intact (shifting the motor's input too, ``augment_shift``, hurt)."""
+        shift = int(self.cfg["where_shift"]) if self.training else 0
+        if not shift:
+            return where_loss(self.where(fwd["z"]), inp["mask"])
+        vis = inp["vis"]
+        x, mask = (v.unsqueeze(1) for v in (vis["x"], vis["mask"]))  # [N, 1, ...]: one shift per frame
+        x, mask = (v.squeeze(1) for v in random_shift([x, mask], shift))
+        mu, _ = self.encoder(x, vis["bow"])
+        return where_loss(self.where(mu), mask)
 
     def _adversarial(self, inp: dict[str, Any], fwd: dict[str, Any]) -> dict[str, torch.Tensor]:
         """L_GD and L_fea (eqs. 10-11) through a frozen D, each summed over D's heads."""

@@ -14,6 +14,13 @@ because with the concatenation alone the cpu-scale policies ignore the command
 (validation action error with another push command's words: 0.00300 vs 0.00296
 rad^2); at one seed it did not help (docs/results/session6-film/).
 
+``keypoints=True`` (beyond the paper, off by default) also gives the mu/log-variance
+heads each channel's expected (x, y) under a softmax over the first map after the
+command joins (8 x 8 at the cpu scale): a spatial softmax (Levine et al. 2016). A
+flattened map needs a linear weight per position to say where an object is, so with
+few scenes it learns the train scenes' positions (session 9's probe); a keypoint is
+one detector slid over the frame, whose position is read out the same everywhere.
+
 Normalisation is BatchNorm by default (the paper's): the encoder sees every
 frame of a batch of windows (B * T = 256 at the cpu scale), so its statistics
 are stable. ``norm="group"`` swaps in GroupNorm for runs with tiny batches,
@@ -110,6 +117,7 @@ class Encoder(nn.Module):
         stochastic: bool = True,
         res_blocks: int = 1,
         film: bool = False,
+        keypoints: bool = False,
     ) -> None:
         super().__init__()
         side = feature_size(image_size)
@@ -126,11 +134,16 @@ class Encoder(nn.Module):
         # FiLM after each stage: low[0], low[1], and the last module of each of high's two stages
         self.film_after = {("low", 0): 0, ("low", 1): 1, ("high", res_blocks): 2, ("high", 2 * res_blocks + 1): 3}
         self.film = nn.ModuleList(FiLM(vocab_size, c) for c in (w, 2 * w, 4 * w, 8 * w)) if film else None
-        self.mu = nn.Linear(8 * w * side * side, z_dim)
-        self.logvar = nn.Linear(8 * w * side * side, z_dim) if stochastic else None
+        # the spatial softmax reads the last module of high's first stage (the command is in it)
+        self.keypoints_at = res_blocks
+        self.keypoints = SpatialSoftmax() if keypoints else None
+        flat = 8 * w * side * side + (2 * 4 * w if keypoints else 0)
+        self.mu = nn.Linear(flat, z_dim)
+        self.logvar = nn.Linear(flat, z_dim) if stochastic else None
 
     def forward(self, x: torch.Tensor, bow: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
         h = x
+        points = None
         for part in ("low", "high"):
             if part == "high":
                 h = torch.cat([h, tile(bow, h)], dim=1)
@@ -138,7 +151,28 @@ class Encoder(nn.Module):
                 h = layer(h)
                 if self.film is not None and (part, i) in self.film_after:
                     h = self.film[self.film_after[(part, i)]](h, bow)
+                if self.keypoints is not None and part == "high" and i == self.keypoints_at:
+                    points = self.keypoints(h)
+        if points is not None:
+            h = torch.cat([h, points], dim=1)
         return self.mu(h), (self.logvar(h) if self.logvar is not None else None)
+
+
+class SpatialSoftmax(nn.Module):
+    """[N, C, h, w] -> [N, 2C]: each channel's expected (x, y) in [-1, 1] under a softmax over its
+    map, with one learnt temperature (Levine et al. 2016, "End-to-end training of deep visuomotor
+    policies"). x is the column, y the row."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.log_temperature = nn.Parameter(torch.zeros(()))
+
+    def forward(self, h: torch.Tensor) -> torch.Tensor:
+        n, c, rows, cols = h.shape
+        p = torch.softmax(h.flatten(2) / self.log_temperature.exp(), dim=-1).view(n, c, rows, cols)
+        ys = torch.linspace(-1, 1, rows, device=h.device, dtype=h.dtype)
+        xs = torch.linspace(-1, 1, cols, device=h.device, dtype=h.dtype)
+        return torch.cat([(p.sum(2) * xs).sum(-1), (p.sum(3) * ys).sum(-1)], dim=1)
 
 
 class FiLM(nn.Module):
