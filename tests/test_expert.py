@@ -87,3 +87,37 @@ def test_blind_expert_acts_on_a_random_candidate(env):
     # The record tells a command not followed (a rival pushed, the target never touched) from a knock.
     rec = miss.record()
     assert rec["rival_moved"] and rec["moved"] and not rec["task_done"]
+
+
+def test_the_wrist_turns_only_as_far_as_the_object_shows(env):
+    """grasp_yaw: the equivalent yaw nearest home under the object's symmetry and the gripper's half turn;
+    a round object is grasped at yaw 0, so the wrist's target does not depend on a yaw no frame shows.
+    In closed loop, picks of the round bowl at random yaws all close with the wrist where home has it."""
+    from tfa_lightning.sim.expert import grasp_yaw
+    from tfa_lightning.sim.objects import SPECS
+
+    bowl, box, towel = SPECS[("red", "bowl")], SPECS[("blue", "box")], SPECS[("white", "towel")]
+    assert grasp_yaw(2.5, bowl) == 0.0 and grasp_yaw(-1.0, bowl) == 0.0
+    assert grasp_yaw(1.0, box) == pytest.approx(1.0 - np.pi / 2) and grasp_yaw(0.3, box) == pytest.approx(0.3)
+    assert grasp_yaw(0.3, towel) == pytest.approx(0.3 + np.pi / 2 - np.pi)  # the towel is grasped across
+    for spec in SPECS.values():
+        for yaw in np.linspace(-np.pi, np.pi, 13):
+            g = grasp_yaw(float(yaw), spec)
+            assert abs(g) <= min(np.pi, spec.symmetry) / 2 + 1e-9  # round objects: exactly 0
+
+    import pybullet as p
+
+    command = next(c for c in COMMANDS if c.name == "pick_red_bowl")
+    yaws = []
+    for seed in (21, 22, 23):
+        expert = ScriptedExpert(env)
+        obs, _ = env.reset(seed=seed, options={"command": command})
+        expert.reset(command)
+        for _ in range(env.max_steps):
+            action = expert.act(obs)
+            obs, *_ = env.step(action)
+            if action[7] < 0.5:  # the gripper closes: the hand's yaw in the world
+                yaws.append(p.getEulerFromQuaternion(env.world.robot.ee_pose()[1])[2])
+                break
+        yaws[-1] = (yaws[-1] + np.pi / 2) % np.pi - np.pi / 2  # the gripper's half turn
+    assert len(yaws) == 3 and max(abs(y) for y in yaws) < 0.1, yaws  # the object's yaws were random

@@ -47,7 +47,7 @@ from tfa_lightning.data.episode import (
 from tfa_lightning.data.manifest import MANIFEST, ManifestError, build_manifest, read_manifest, settings_hash
 from tfa_lightning.rollout.runner import run_episode
 from tfa_lightning.sim.env import TabletopEnv
-from tfa_lightning.sim.expert import ScriptedExpert
+from tfa_lightning.sim.expert import PICK_EXPERT_VERSION, ScriptedExpert
 
 SUMMARY = "collect_summary.json"
 LOCK = ".collect.lock"
@@ -259,6 +259,8 @@ def collect_dataset(out: Path | str, task: str, episodes_per_command: int, seed:
     sim = json.loads(json.dumps(sim))  # plain JSON types, as the manifest will hold them
     commands, seed = _check_settings(task, n, cap, seed, workers, verify, sim)
     settings = {"format_version": FORMAT_VERSION, "task": task, "seed": seed, "sim": sim}
+    if task != "push":  # push datasets keep their settings (and hash): their expert did not change
+        settings["pick_expert"] = PICK_EXPERT_VERSION
     out = Path(out).resolve()
     if not overwrite:
         _check_existing(out, settings, spelling)

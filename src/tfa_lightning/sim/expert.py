@@ -20,6 +20,7 @@ import numpy as np
 import pybullet as p
 
 from tfa_lightning.core.commands import Command
+from tfa_lightning.sim.objects import ObjectSpec
 from tfa_lightning.sim.robot import HOME_JOINTS
 from tfa_lightning.sim.world import TABLE_Z, SceneObject, TabletopWorld
 
@@ -45,9 +46,23 @@ def _smooth(s: float) -> float:
     return 0.5 - 0.5 * np.cos(np.pi * s)
 
 
-def _half_turn(yaw: float) -> float:
-    """The gripper is symmetric under a half turn: the equivalent yaw in (-pi/2, pi/2]."""
-    return float((yaw + np.pi / 2) % np.pi - np.pi / 2)
+# Stored in a pick dataset's settings (collect.py), so that a dataset of an older pick expert is
+# refused with the settings' diff instead of mixed with new demonstrations. 2: grasp_yaw below.
+PICK_EXPERT_VERSION = 2
+
+
+def grasp_yaw(object_yaw: float, spec: ObjectSpec) -> float:
+    """The gripper's yaw to grasp an object at ``object_yaw``: of the yaws equivalent under the object's
+    symmetry and the gripper's half turn, the one nearest home (0); a round object: 0.
+
+    Before version 2 the wrist followed the object's random yaw modulo a half turn even for round
+    objects, whose yaw no frame shows: a pick policy's wrist joint then had a target it could not see
+    (its validation error 0.62 rad^2, against 0.02-0.04 for the other joints: docs/results/session10-pick/).
+    """
+    if spec.symmetry == 0:
+        return 0.0
+    period = min(np.pi, spec.symmetry)  # the object's turns and the gripper's half turn (both divide pi)
+    return float((object_yaw + spec.grasp_yaw + period / 2) % period - period / 2)
 
 
 class ScriptedExpert:
@@ -150,7 +165,7 @@ class ScriptedExpert:
         w = self.world
         t = self.goal
         pos = w.position(t.uid)
-        yaw = _half_turn(w.yaw(t.uid) + t.spec.grasp_yaw)
+        yaw = grasp_yaw(w.yaw(t.uid), t.spec)
         grasp = np.array([pos[0], pos[1], TABLE_Z + max(t.spec.grasp_height, 0.012)]) + self._j() * [1, 1, 0.3]
         above = grasp + [0, 0, t.spec.height + 0.07 + self._rng.uniform(0, 0.03)]
         lift = grasp + [0, 0, 0.16 + self._rng.uniform(0, 0.03)]

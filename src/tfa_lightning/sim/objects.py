@@ -27,17 +27,20 @@ class ObjectSpec:
     height: float  # top above the table (m)
     grasp_height: float  # height of the grasp point above the table (m)
     grasp_yaw: float  # gripper yaw relative to the object's yaw (fingers close along world y at 0)
+    # The turn that maps the object onto itself where the gripper closes (rad); 0: round, any yaw grasps
+    # it. The expert turns the wrist only as far as this makes a frame show (expert.grasp_yaw).
+    symmetry: float
 
 
 SPECS: dict[tuple[str, str], ObjectSpec] = {
-    ("red", "bowl"): ObjectSpec(0.034, 0.035, 0.022, 0.0),
-    ("white", "towel"): ObjectSpec(0.058, 0.022, 0.013, np.pi / 2),
-    ("blue", "ring"): ObjectSpec(0.033, 0.02, 0.013, 0.0),
-    ("black", "dumbbell"): ObjectSpec(0.06, 0.05, 0.025, np.pi / 2),
-    ("white", "plate"): ObjectSpec(0.036, 0.016, 0.013, 0.0),
-    ("red", "bubbles"): ObjectSpec(0.043, 0.02, 0.013, 0.0),
-    ("blue", "box"): ObjectSpec(0.043, 0.06, 0.03, 0.0),
-    ("black-and-white", "qr box"): ObjectSpec(0.043, 0.06, 0.03, 0.0),
+    ("red", "bowl"): ObjectSpec(0.034, 0.035, 0.022, 0.0, 0.0),
+    ("white", "towel"): ObjectSpec(0.058, 0.022, 0.013, np.pi / 2, np.pi),
+    ("blue", "ring"): ObjectSpec(0.033, 0.02, 0.013, 0.0, 0.0),
+    ("black", "dumbbell"): ObjectSpec(0.06, 0.05, 0.025, np.pi / 2, np.pi),
+    ("white", "plate"): ObjectSpec(0.036, 0.016, 0.013, 0.0, 0.0),
+    ("red", "bubbles"): ObjectSpec(0.043, 0.02, 0.013, 0.0, np.pi / 2),
+    ("blue", "box"): ObjectSpec(0.043, 0.06, 0.03, 0.0, np.pi / 2),
+    ("black-and-white", "qr box"): ObjectSpec(0.043, 0.06, 0.03, 0.0, np.pi / 2),
 }
 
 
