@@ -113,6 +113,25 @@ def test_other_settings_are_refused(reference, sim):
     assert (out / MANIFEST).read_text() == before
 
 
+def test_a_pick_dataset_of_an_older_expert_is_refused(reference, sim, tmp_path):
+    """Pick datasets record the pick expert's version (its wrist yaw changed in version 2); one without
+    it was collected by the older expert and is refused, naming the key, instead of mixed with new
+    demonstrations. Push datasets keep their settings."""
+    from tfa_lightning.data.manifest import settings_hash
+    from tfa_lightning.sim.expert import PICK_EXPERT_VERSION
+
+    src, _ = reference
+    assert "pick_expert" not in read_manifest(src)["settings"]
+    out = tmp_path / "old_pick"
+    shutil.copytree(src, out)
+    manifest = json.loads((out / MANIFEST).read_text())
+    manifest["settings"]["task"] = "pick"  # as an older collect.py wrote a pick dataset
+    manifest["settings_hash"] = settings_hash(manifest["settings"])
+    (out / MANIFEST).write_text(json.dumps(manifest))
+    with pytest.raises(FileExistsError, match=rf"pick_expert: '<unset>' \(dataset\) vs {PICK_EXPERT_VERSION} \(asked\)"):
+        collect_dataset(out, "pick", N, 0, 1, sim, progress=False)
+
+
 def test_folder_that_is_not_a_dataset_is_refused(tmp_path, sim):
     (tmp_path / "notes.txt").write_text("mine")
     with pytest.raises(FileExistsError, match="not a dataset made by collect.py"):

@@ -1,0 +1,45 @@
+"""Which joint a policy gets wrong: the squared error of the MDN's mode against the expert's targets on
+the validation windows, per joint (rad^2; the gripper in [0, 1]). The figure the policy logs as
+val/action_mse is the mean of these eight.
+
+    python docs/results/session10-pick/joint_error.py DATASET MASK_DIR CKPT [CKPT ...]
+
+The windows are built as scale=cpu trains them (16 steps, targets 5 steps on, stride 4).
+"""
+
+import argparse
+
+import torch
+
+from tfa_lightning.lit.datamodule import EpisodeDataModule
+from tfa_lightning.lit.policy import load_policy
+
+JOINTS = [f"joint {i + 1}" for i in range(7)] + ["gripper"]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("dataset")
+    ap.add_argument("mask_dir")
+    ap.add_argument("ckpts", nargs="+")
+    a = ap.parse_args()
+    torch.set_num_threads(1)
+    dm = EpisodeDataModule(a.dataset, mode="windows", batch_size=16, window=16, subsample=1, mask_dir=a.mask_dir,
+                           target_offset=5, window_stride=4)
+    dm.setup("fit")
+    print("| checkpoint | " + " | ".join(JOINTS) + " | mean |")
+    print("|---" * (len(JOINTS) + 2) + "|")
+    for path in a.ckpts:
+        policy = load_policy(path).eval()
+        total, n = torch.zeros(8), 0
+        for batch in dm.val_dataloader():
+            with torch.no_grad():
+                params = policy.motor_params(batch["frames"], batch["bow"], batch)
+                err = (policy.denormalise(params.mode()) - policy.denormalise(batch["targets"])).pow(2)
+            total, n = total + err.sum((0, 1)), n + err.shape[0] * err.shape[1]
+        per = total / n
+        print(f"| {path} | " + " | ".join(f"{float(v):.4f}" for v in per) + f" | {float(per.mean()):.4f} |")
+
+
+if __name__ == "__main__":
+    main()
