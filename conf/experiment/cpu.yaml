@@ -14,8 +14,12 @@ policy:
   rec_weight: 30.0        # L_rec weight (paper: 1)
   rec_masked: 10.0        # ||m' - m||^2 inside L_rec (paper: 1): the target covers ~0.4% of a 64 x 64 frame
   masked_rec: uniform     # ||m' - m||^2 weights every pixel alike (target: lit/policy.py masked_rec_loss)
-  encoder_keypoints: false  # spatial softmax keypoints into E's heads (models/encoder.py; beyond the paper)
-  where_shift: 0           # L_where on shifted copies of the frames, labels shifted with them (lit/policy.py _where)
+  # Where the named object is (docs/results/session10-where/; all beyond the paper): with 216 train
+  # scenes, E fitted the train scenes' positions and missed new ones (z at home: probe R^2 -0.24).
+  command_film: true      # FiLM: the command switches E's detectors on and off (models/encoder.py)
+  encoder_keypoints: true # spatial softmax keypoints into E's heads (models/encoder.py)
+  where_weight: 300.0     # TFA's L_where: z -> the teacher's mask centroid (conf/model/tfa.yaml)
+  where_shift: 8          # L_where on copies of the frames shifted with their masks (lit/policy.py _where)
   augment_shift: 0        # random shift of training windows in px (models/augment.py); 4 hurt push (session 9)
   generator_command: false  # G draws from z alone (paper's code: I_c midway in G), so z, not G, must
                             # carry which object m' holds: the masked branch then makes E read the command

@@ -8,8 +8,10 @@ policy:
   rec_weight: 1.0         # L_rec
   rec_masked: 1.0         # weight of ||m' - m||^2 inside L_rec (the paper's: 1)
   masked_rec: uniform     # ||m' - m||^2 weights every pixel alike
-  encoder_keypoints: false  # spatial softmax keypoints into E's heads (models/encoder.py; beyond the paper)
-  where_shift: 0           # L_where is off
+  command_film: false     # the command joins E by concatenation only
+  encoder_keypoints: false  # E's heads read the flattened map only
+  where_weight: 0.0       # no L_where
+  where_shift: 0
   augment_shift: 0        # no augmentation
   generator_command: true # I_c concatenated midway in G, as the authors' code
   gd_weight: 1.0          # L_G = L_GD + L_rec + L_prior + L_motor, as written

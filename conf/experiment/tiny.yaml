@@ -7,7 +7,9 @@ policy:
   rec_weight: 1.0         # L_rec
   rec_masked: 1.0         # weight of ||m' - m||^2 inside L_rec (the paper's: 1)
   masked_rec: uniform
-  encoder_keypoints: false  # spatial softmax keypoints into E's heads (models/encoder.py; beyond the paper)
+  command_film: false
+  encoder_keypoints: false
+  where_weight: 0.0
   where_shift: 0
   augment_shift: 0
   generator_command: true # I_c concatenated midway in G, as the authors' code

@@ -18,10 +18,11 @@ use_state: false            # feed the normalised joint state to the motor net (
 # never seen at run time. A blind policy's name must end in _blind (model=tfa_blind, wo_tfa_blind), so
 # tables never mix it with the policy that reads the command.
 blind: false
-# Beyond the paper: the command also scales and shifts E's channels after every stage (FiLM), besides
-# the paper's concatenation midway (models/encoder.py). Tried because the cpu-scale policies ignore the
-# command (val/command_gap ~ 0); at one seed it made rollouts worse (docs/results/session6-film/).
-command_film: false
+# experiment, beyond the paper: the command also scales and shifts E's channels after every stage (FiLM),
+# besides the paper's concatenation midway (models/encoder.py). Alone it did not help at one seed
+# (docs/results/session6-film/); with L_where on shifted frames it lets E find the named object
+# (docs/results/session10-where/).
+command_film: ${experiment.policy.command_film}
 # experiment, beyond the paper: E's mu/logvar heads also read a spatial softmax (each channel's expected
 # x, y) of the first map after the command joins (models/encoder.py SpatialSoftmax)
 encoder_keypoints: ${experiment.policy.encoder_keypoints}
@@ -60,6 +61,7 @@ loss_weights:
   motor: 1.0
   fea: 0.0                  # feature matching on f_D: available, off as in the paper's L_G
   where: 0.0                # beyond the paper, with masks: a linear read-out of z -> the teacher's mask centroid
+                            # (TFA's experiment weight: conf/model/tfa.yaml; the others have no masks)
 kl_per_pixel: true          # KL divided by 3*H*W, the scale of the per-pixel L_rec (authors' code)
 optim:
   lr: ${experiment.policy.lr}                 # experiment: Adam, for both optimisers (D; E, G and motor)

@@ -3,5 +3,9 @@ defaults:
   - _policy_base
   - _self_
 name: tfa
+loss_weights:
+  # experiment, beyond the paper: L_where, z -> the centroid of the teacher's mask, a second way (after m')
+  # by which the teacher's attention teaches E where the named object is (lit/policy.py where_loss)
+  where: ${experiment.policy.where_weight}
 teacher:
   ckpt: null   # a teacher checkpoint; null: train.py trains one first on the same data
