@@ -12,9 +12,11 @@ shift every channel after each of the four stages (FiLM, Perez et al. 2018):
 h * (1 + gamma(I_c)) + beta(I_c), gamma and beta starting at zero. It was tried
 because with the concatenation alone the cpu-scale policies ignore the command
 (validation action error with another push command's words: 0.00300 vs 0.00296
-rad^2); at one seed it did not help (docs/results/session6-film/).
+rad^2); at one seed it did not help (docs/results/session6-film/). With TFA's L_where
+on shifted frames it lets E find the named object, and scale=cpu turns it on
+(docs/results/session10-where/).
 
-``keypoints=True`` (beyond the paper, off by default) also gives the mu/log-variance
+``keypoints=True`` (beyond the paper; on at scale=cpu) also gives the mu/log-variance
 heads each channel's expected (x, y) under a softmax over the first map after the
 command joins (8 x 8 at the cpu scale): a spatial softmax (Levine et al. 2016). A
 flattened map needs a linear weight per position to say where an object is, so with

@@ -57,7 +57,7 @@ def grasp_yaw(object_yaw: float, spec: ObjectSpec) -> float:
 
     Before version 2 the wrist followed the object's random yaw modulo a half turn even for round
     objects, whose yaw no frame shows: a pick policy's wrist joint then had a target it could not see
-    (its validation error 0.62 rad^2, against 0.02-0.04 for the other joints: docs/results/session10-pick/).
+    (its validation error 0.56-0.76 rad^2, against 0.01-0.04 for the other joints: docs/results/session10-pick/).
     """
     if spec.symmetry == 0:
         return 0.0
