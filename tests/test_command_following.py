@@ -17,6 +17,7 @@ from torch.utils.data import DataLoader
 from tfa_lightning.core.commands import COMMANDS
 from tfa_lightning.lit.policy import LitPolicy, other_command
 from tfa_lightning.models.encoder import Encoder
+from tfa_lightning.models.reconstruction_metrics import weighted_centroid
 
 PUSH = COMMANDS[6:10]
 COLOURS = np.array([[0.9, -0.8, -0.8], [-0.8, 0.9, -0.8], [-0.8, -0.8, 0.9], [0.9, 0.9, -0.8]], np.float32)
@@ -131,8 +132,6 @@ def locate_scenes(n: int, seed: int) -> tuple[torch.Tensor, torch.Tensor, torch.
         mask[i, y0 : y0 + 4, x0 : x0 + 4] = 1.0
     bow = np.stack([PUSH[i % 4].bag_of_words() for i in range(n)])
     mask_t = torch.from_numpy(mask)
-    from tfa_lightning.models.reconstruction_metrics import weighted_centroid
-
     return torch.from_numpy(frames), torch.from_numpy(bow), mask_t, weighted_centroid(mask_t) / (s - 1) * 2 - 1
 
 

@@ -117,7 +117,7 @@ def test_the_wrist_turns_only_as_far_as_the_object_shows(env):
             action = expert.act(obs)
             obs, *_ = env.step(action)
             if action[7] < 0.5:  # the gripper closes: the hand's yaw in the world
-                yaws.append(p.getEulerFromQuaternion(env.world.robot.ee_pose()[1])[2])
+                yaw = p.getEulerFromQuaternion(env.world.robot.ee_pose()[1])[2]
+                yaws.append((yaw + np.pi / 2) % np.pi - np.pi / 2)  # the gripper's half turn
                 break
-        yaws[-1] = (yaws[-1] + np.pi / 2) % np.pi - np.pi / 2  # the gripper's half turn
     assert len(yaws) == 3 and max(abs(y) for y in yaws) < 0.1, yaws  # the object's yaws were random
