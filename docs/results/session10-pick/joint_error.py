@@ -4,7 +4,8 @@ val/action_mse is the mean of these eight.
 
     python docs/results/session10-pick/joint_error.py DATASET MASK_DIR CKPT [CKPT ...]
 
-The windows are built as scale=cpu trains them (16 steps, targets 5 steps on, stride 4).
+The windows are built as the first checkpoint was trained: its context (``model.agent_context``) and target
+offset (``data_info.target_offset``); ``--stride`` (scale=cpu: 4) only sets how much the windows overlap.
 """
 
 import argparse
@@ -22,15 +23,22 @@ def main() -> None:
     ap.add_argument("dataset")
     ap.add_argument("mask_dir")
     ap.add_argument("ckpts", nargs="+")
+    ap.add_argument("--stride", type=int, default=4, help="window stride (scale=cpu trains with 4)")
     a = ap.parse_args()
     torch.set_num_threads(1)
-    dm = EpisodeDataModule(a.dataset, mode="windows", batch_size=16, window=16, subsample=1, mask_dir=a.mask_dir,
-                           target_offset=5, window_stride=4)
+    first = load_policy(a.ckpts[0]).hparams
+    window, offset = int(first["model"]["agent_context"]), int(first["data_info"]["target_offset"])
+    dm = EpisodeDataModule(a.dataset, mode="windows", batch_size=16, window=window, subsample=1, mask_dir=a.mask_dir,
+                           target_offset=offset, window_stride=a.stride)
     dm.setup("fit")
     print("| checkpoint | " + " | ".join(JOINTS) + " | mean |")
     print("|---" * (len(JOINTS) + 2) + "|")
     for path in a.ckpts:
         policy = load_policy(path).eval()
+        got = (int(policy.hparams["model"]["agent_context"]), int(policy.hparams["data_info"]["target_offset"]))
+        if got != (window, offset):
+            raise SystemExit(f"{path}: trained on windows of {got[0]} steps, targets {got[1]} on, but "
+                             f"{a.ckpts[0]} on {window} and {offset}; compare checkpoints of one window setting")
         total, n = torch.zeros(8), 0
         for batch in dm.val_dataloader():
             with torch.no_grad():
