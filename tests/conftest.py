@@ -57,3 +57,9 @@ def push_dataset_4(data_root) -> Path:
     """4 demonstrations of each push command at 32 x 32: the least from which the teacher generalises
     to unseen scenes (with 2, one training scene per command, it memorises the scene instead)."""
     return _collect(data_root, "push", episodes_per_command=4)
+
+
+@pytest.fixture(scope="session")
+def pick_dataset(data_root) -> Path:
+    """2 expert demonstrations of each of the six pick commands at 32 x 32 (one per command in each split)."""
+    return _collect(data_root, "pick")
