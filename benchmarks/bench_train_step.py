@@ -72,8 +72,9 @@ def synthetic_batches(n: int, b: int, t: int, size: int, masks: bool, seed: int 
             "states": torch.randn(b, t, 8, generator=g),
             "targets": torch.randn(b, t, 8, generator=g),
         }
-        if masks:
-            batch["masks"] = batch["frames"] * (torch.rand(b, t, 1, size, size, generator=g) > 0.8)
+        if masks:  # the teacher's mask [T, H, W] and the masked frames, as WindowDataset gives them
+            batch["mask"] = (torch.rand(b, t, size, size, generator=g) > 0.8).float()
+            batch["masks"] = batch["frames"] * batch["mask"][:, :, None]
         out.append(batch)
     return out
 

@@ -40,7 +40,9 @@ def _run(script: str, *args: str) -> dict:
 
 @pytest.mark.slow
 def test_train_step_sides_make_identical_updates():
-    r = _run("bench_train_step.py")
+    # the main job's method settings (L_where on shifted frames reads batch["mask"]) at the tiny sizes
+    r = _run("bench_train_step.py", "--set", "experiment=cpu")
+    assert r["overrides"] == ["experiment=cpu"]
     assert r["same_batches_seen"] and r["max_weight_diff"] == 0.0
     assert "rollout" in r["left_out"] and r["loggers"] and "ModelCheckpoint" in r["callbacks"]
     assert r["order"] == [["lightning", "plain"], ["plain", "lightning"]] and len(r["ratio"]["per_round"]) == 2
