@@ -40,6 +40,8 @@ def test_centroid_distance_measures_where_m_prime_puts_the_target_against_a_mean
     near = reconstruction_metrics(m, m, m, placed)
     assert abs(float(near["m_centroid_px"]) - 3.0) < 1e-4
     assert abs(float(near["m_centroid_px_mean"]) - math.hypot(5, 5)) < 1e-4
+    hazy = reconstruction_metrics(m, m, m, placed + 0.05)  # a faint haze over the whole frame: still 3 px
+    assert abs(float(hazy["m_centroid_px"]) - 3.0) < 1e-4
     far = reconstruction_metrics(m, m, m, average)
     assert abs(float(far["m_centroid_px"]) - float(far["m_centroid_px_mean"])) < 1e-4
     x = torch.rand(4, 3, 16, 16) * 2 - 1
@@ -96,12 +98,13 @@ def _train_generator(masked_rec: str, steps: int = 150) -> tuple[float, float]:
 
 
 def test_target_weighted_masked_loss_makes_g_place_a_small_target_that_the_uniform_loss_leaves_out():
-    """issue 13: with ||m' - m||^2 uniform a target on 1% of the frame is 1% of the loss, and G paints the
-    empty frame (m' centroid no better than a fixed spot); masked_rec=target makes G draw it in place."""
+    """issue 13: with ||m' - m||^2 uniform a target on 1% of the frame is 1% of the loss, and G paints it
+    faintly if at all (the peak of m' 7.1 px off, a fixed spot 9.8); masked_rec=target makes G draw it in
+    place (0.6 px)."""
     uniform, baseline = _train_generator("uniform")
     target, _ = _train_generator("target")
-    assert uniform > 0.8 * baseline, (uniform, baseline)
-    assert target < 0.5 * baseline and target < 0.5 * uniform, (target, uniform, baseline)
+    assert uniform > 0.5 * baseline, (uniform, baseline)
+    assert target < 0.2 * baseline and target < 0.25 * uniform, (target, uniform, baseline)
     m = torch.zeros(2, 3, 8, 8)
     mask = torch.zeros(2, 8, 8)
     mask[:, 2, 2] = 1.0

@@ -5,9 +5,13 @@
   average table and arm scores about that, so x' carries scene content only where it beats it.
 - ``centroid_distance``: where m' puts its content against where m has it, in pixels. m = x * mask
   is 0 away from the teacher's mask, so |m| averaged over channels is a weight map that peaks on the
-  named object; the distance between the weighted centroids of |m'| and |m| says whether G's masked
-  branch places the target (the paper's mechanism: z must carry it). The baseline is every frame's
-  distance to the mean centroid of the frames compared (a G that always paints the average spot).
+  named object; the distance between the centroids of the two maps' peaks (each map above half its
+  own maximum, ``PEAK_FRACTION``) says whether G's masked branch places the target (the paper's
+  mechanism: z must carry it). Only the peak counts: a faint haze that G leaves over the whole
+  frame (|m'| ~ 0.05 on 4096 pixels outweighs a 16-pixel target) would otherwise pull any m' to the
+  frame's centre, wherever it draws the target (until session 10 the whole |m'| was weighed: ~15 px
+  whatever G drew). The baseline is every frame's distance to the mean centroid of the frames
+  compared (a G that always paints the average spot).
 """
 
 from __future__ import annotations
@@ -37,9 +41,14 @@ def weighted_centroid(weights: Tensor) -> Tensor:
     return torch.where(empty[:, None], centre, torch.stack([r, c], 1))
 
 
-def content_centroid(m: Tensor) -> Tensor:
-    """The centroid [N, 2] of a masked frame's content: m [N, C, H, W] in [-1, 1], 0 where masked out."""
-    return weighted_centroid(m.abs().mean(1))
+PEAK_FRACTION = 0.5  # a masked frame's content: where |m| is above this share of its frame's maximum
+
+
+def content_centroid(m: Tensor, peak_fraction: float = PEAK_FRACTION) -> Tensor:
+    """The centroid [N, 2] of a masked frame's content, m [N, C, H, W] in [-1, 1] (0 where masked out):
+    of |m| (the channels' mean) above ``peak_fraction`` of its maximum, by how much it is above."""
+    a = m.abs().mean(1)
+    return weighted_centroid((a - peak_fraction * a.flatten(1).amax(1)[:, None, None]).clamp_min(0))
 
 
 def reconstruction_metrics(x: Tensor, x_prime: Tensor, m: Tensor | None = None,
