@@ -65,12 +65,12 @@ def test_the_report_reads_the_runs_figures_and_says_what_a_wrong_folder_is(tmp_p
         run_metrics(tmp_path / "run")
 
 
-def _train_generator(masked_rec: str, steps: int = 150) -> tuple[float, float]:
+def _train_generator(masked_rec: str, steps: int = 150, broadcast: bool = False) -> tuple[float, float]:
     """G learns m' from a z that holds a small target's position (the ideal E); returns the median m'
     centroid distance and its fixed-spot baseline on new positions."""
     torch.manual_seed(0)
     size = 32
-    gen = Generator(size, 8, 4, masked=True)
+    gen = Generator(size, 8, 4, masked=True, broadcast=broadcast)
     opt = torch.optim.Adam(gen.parameters(), lr=3e-3)
 
     def draw(n: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -114,3 +114,26 @@ def test_target_weighted_masked_loss_makes_g_place_a_small_target_that_the_unifo
     # an empty m' costs the target's share uniformly, half the loss when the target is weighted
     assert float(masked_rec_loss(torch.zeros_like(m), m, None)) == pytest.approx(1 / 64)
     assert float(masked_rec_loss(torch.zeros_like(m), m, mask)) == pytest.approx(0.5 / 64 + 0.5)
+
+
+def test_the_broadcast_generator_draws_both_images_and_places_the_target():
+    """generator_broadcast: z tiled with coordinates at image/8 gives x' and m' of the frame's size, and
+    from a z that holds the target's position it places the target as the linear start does."""
+    gen = Generator(32, 8, 4, vocab_size=3, masked=True, broadcast=True)
+    x_prime, m_prime = gen(torch.randn(2, 4), torch.ones(2, 3))
+    assert x_prime.shape == m_prime.shape == (2, 3, 32, 32)
+    assert not hasattr(gen, "project") and gen.start[0][0].in_channels == 4 + 2  # z and (row, column)
+    placed, baseline = _train_generator("target", broadcast=True)
+    assert placed < 0.2 * baseline, (placed, baseline)
+
+
+def test_the_report_says_what_is_missing_for_a_checkpoint(tmp_path, capsys):
+    from tfa_lightning.report.reconstruction import main
+
+    for argv, says in (([], "give run folders, or --ckpt"), (["--ckpt", "a.ckpt"], "--ckpt needs --data DATA"),
+                       ([str(tmp_path), "--ckpt", "a.ckpt"], "not both")):
+        with pytest.raises(SystemExit):
+            main(argv)
+        assert says in capsys.readouterr().err
+    with pytest.raises(FileNotFoundError, match="--ckpt"):
+        main(["--ckpt", str(tmp_path / "none.ckpt"), "--data", str(tmp_path)])

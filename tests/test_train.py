@@ -54,6 +54,14 @@ def test_main_job_trains_teacher_policy_and_evaluates(push_dataset, data_root, t
     assert [r["epoch"] for r in rows] == [0] and set(rows[0]) == {"epoch", "val/x_psnr", "val/x_psnr_mean_frame",
                                                                   "val/m_centroid_px", "val/m_centroid_px_mean"}
     assert "| push-tfa-tiny-seed0 | 0 |" in proc.stdout
+    # measured afresh from the checkpoint on the same validation windows: the very figures it logged
+    proc = subprocess.run([sys.executable, "-m", "tfa_lightning.report.reconstruction", "--ckpt",
+                           str(run / "checkpoints" / "last.ckpt"), "--data", str(push_dataset), "--masks",
+                           summary["mask_dir"], "--batch-size", "4", "--subsample", "2"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    (fresh,) = json.loads(proc.stdout.splitlines()[-1]).values()
+    assert fresh == pytest.approx({k: v for k, v in rows[0].items() if k != "epoch"}, rel=1e-4)
 
     # eval.py on the saved checkpoint reproduces the final evaluation episode by episode (same seeds).
     env = dict(os.environ, TFA_TORCH_THREADS="1")

@@ -23,6 +23,7 @@ policy:
   augment_shift: 0        # random shift of training windows in px (models/augment.py); 4 hurt push (session 9)
   generator_command: false  # G draws from z alone (paper's code: I_c midway in G), so z, not G, must
                             # carry which object m' holds: the masked branch then makes E read the command
+  generator_broadcast: false  # G from z tiled with coordinates (models/generator.py); not yet tried on push
   gd_weight: 0.1          # L_GD weight: D wins early at this size; the saturated L_GD (~30) then gives E
                           # more gradient than L_motor (50 : 40); at 0.1 the motor term leads (docs/STATUS.md)
   visual_frames: 2        # frames per window that G and D see (E and the motor see all)

@@ -14,6 +14,7 @@ policy:
   where_shift: 0
   augment_shift: 0        # no augmentation
   generator_command: true # I_c concatenated midway in G, as the authors' code
+  generator_broadcast: false # the paper: a linear map from z, then deconvolutions
   gd_weight: 1.0          # L_G = L_GD + L_rec + L_prior + L_motor, as written
   visual_frames: null     # G and D see every frame of a window
   res_blocks: 1           # residual blocks after each deep stage of E and D

@@ -13,6 +13,7 @@ policy:
   where_shift: 0
   augment_shift: 0
   generator_command: true # I_c concatenated midway in G, as the authors' code
+  generator_broadcast: false
   gd_weight: 1.0
   visual_frames: null
   res_blocks: 1

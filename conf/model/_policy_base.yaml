@@ -46,6 +46,9 @@ res_blocks: ${experiment.policy.res_blocks}        # experiment: residual blocks
 # null = all (the paper); a few cut G/D cost by T/visual_frames (an unbiased estimate of the same losses).
 visual_frames: ${experiment.policy.visual_frames}
 generator_command: ${experiment.policy.generator_command}  # experiment: I_c concatenated midway in G (the authors' code)
+# experiment, beyond the paper: G starts from z tiled over an image/8 grid with coordinate channels (a spatial
+# broadcast decoder) instead of a linear map to image/16 (models/generator.py)
+generator_broadcast: ${experiment.policy.generator_broadcast}
 z_dropout: 0.5
 mdn_sigma_min: 1.0e-3       # floor on MDN sigma (normalised joint units)
 # L_D = real*L_real + fake*L_fake + noise*L_noise (eqs. 7-9)

@@ -119,3 +119,16 @@ class EpisodeDataModule(L.LightningDataModule):
     def val_dataloader(self) -> DataLoader:
         self.setup()
         return self._loader(self.val_set, train=False)
+
+
+def policy_windows(hparams: dict[str, Any], root: str | Path, mask_dir: str | Path | None = None,
+                   batch_size: int = 16, subsample: int = 1) -> EpisodeDataModule:
+    """The windows DataModule of ``root`` that a policy checkpoint (its ``hparams``) was trained on: its
+    context (``model.agent_context``) and target offset (``data_info.target_offset``); ``subsample`` as the
+    scale trained (scale=cpu and scale=paper: 1). Set up: its validation windows are the ones the run
+    logged its val/ figures on (they tile each episode; the train stride does not change them)."""
+    dm = EpisodeDataModule(root, mode="windows", batch_size=batch_size, window=int(hparams["model"]["agent_context"]),
+                           subsample=subsample, mask_dir=mask_dir,
+                           target_offset=int(hparams["data_info"].get("target_offset", 1)))
+    dm.setup("fit")
+    return dm

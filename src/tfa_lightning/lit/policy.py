@@ -48,7 +48,7 @@ MODEL_KEYS = (
     "name", "use_generator", "use_discriminator", "use_masks", "use_prior", "use_state", "image_size", "width",
     "z_dim", "lstm_hidden", "mdn_components", "norm", "generator_command", "z_dropout", "mdn_sigma_min",
     "loss_weights", "kl_per_pixel", "optim", "epochs", "sample_actions", "res_blocks", "visual_frames", "blind",
-    "command_film", "masked_rec", "augment_shift", "encoder_keypoints", "where_shift",
+    "command_film", "masked_rec", "augment_shift", "encoder_keypoints", "where_shift", "generator_broadcast",
 )  # fmt: skip
 LOSS_WEIGHTS = ("real", "fake", "noise", "gd", "rec", "rec_masked", "prior", "motor", "fea", "where")
 MASKED_REC = ("uniform", "target")  # how ||m' - m||^2 weights its pixels (masked_rec_loss)
@@ -163,6 +163,7 @@ class LitPolicy(pl.LightningModule):
         model.setdefault("augment_shift", 0)  # and from before random shifts
         model.setdefault("encoder_keypoints", False)  # and from before E's spatial softmax
         model.setdefault("where_shift", 0)  # and from before L_where on shifted frames
+        model.setdefault("generator_broadcast", False)  # and from before G's broadcast start
         _check(model, data_info)
         self.save_hyperparameters({"model": model, "data_info": data_info})
         self.automatic_optimization = False
@@ -178,7 +179,8 @@ class LitPolicy(pl.LightningModule):
             film=bool(model["command_film"]), keypoints=bool(model["encoder_keypoints"]),
         )
         self.generator = (
-            Generator(size, width, model["z_dim"], vocab if model["generator_command"] else 0, model["use_masks"], norm)
+            Generator(size, width, model["z_dim"], vocab if model["generator_command"] else 0, model["use_masks"], norm,
+                      broadcast=bool(model["generator_broadcast"]))
             if model["use_generator"]
             else None
         )
