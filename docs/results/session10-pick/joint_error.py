@@ -4,15 +4,15 @@ val/action_mse is the mean of these eight.
 
     python docs/results/session10-pick/joint_error.py DATASET MASK_DIR CKPT [CKPT ...]
 
-The windows are built as the first checkpoint was trained: its context (``model.agent_context``) and target
-offset (``data_info.target_offset``); ``--stride`` (scale=cpu: 4) only sets how much the windows overlap.
+The validation windows are built as the first checkpoint was trained (``lit.datamodule.policy_windows``: its
+context and target offset); a checkpoint trained on other windows is refused.
 """
 
 import argparse
 
 import torch
 
-from tfa_lightning.lit.datamodule import EpisodeDataModule
+from tfa_lightning.lit.datamodule import policy_windows
 from tfa_lightning.lit.policy import load_policy
 
 JOINTS = [f"joint {i + 1}" for i in range(7)] + ["gripper"]
@@ -23,14 +23,11 @@ def main() -> None:
     ap.add_argument("dataset")
     ap.add_argument("mask_dir")
     ap.add_argument("ckpts", nargs="+")
-    ap.add_argument("--stride", type=int, default=4, help="window stride (scale=cpu trains with 4)")
     a = ap.parse_args()
     torch.set_num_threads(1)
     first = load_policy(a.ckpts[0]).hparams
     window, offset = int(first["model"]["agent_context"]), int(first["data_info"]["target_offset"])
-    dm = EpisodeDataModule(a.dataset, mode="windows", batch_size=16, window=window, subsample=1, mask_dir=a.mask_dir,
-                           target_offset=offset, window_stride=a.stride)
-    dm.setup("fit")
+    dm = policy_windows(first, a.dataset, a.mask_dir)
     print("| checkpoint | " + " | ".join(JOINTS) + " | mean |")
     print("|---" * (len(JOINTS) + 2) + "|")
     for path in a.ckpts:
