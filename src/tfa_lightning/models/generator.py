@@ -13,8 +13,9 @@ coordinate channels, through two 3x3 convs (a spatial broadcast decoder, Watters
 coordinates as in CoordConv, Liu et al. 2018, who showed deconvolutions fail to draw a square at
 given coordinates): each cell computes its content from z and where it is, so a position held in z
 becomes a bump in the map. On the oracle toy of ``docs/results/session11-generator/`` (z holds the
-named 4 px square's centre and colour, 64 x 64, 200 scenes, m term target-weighted) the peak of m'
-lands 2.3 px from the target on new scenes with it, 3.4 px with the linear start.
+named 4 px square's centre and words, 64 x 64, 200 scenes, m term target-weighted) the peak of m'
+lands 1.74 px from the target on new scenes with it, 3.09 px with the linear start (a fixed spot: 23;
+with the uniform m term neither draws the square).
 """
 
 from __future__ import annotations
