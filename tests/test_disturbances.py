@@ -252,3 +252,28 @@ def test_a_kind_that_cannot_strike_the_task_fails_at_reset():
     with pytest.raises(ValueError, match="cannot fire on push tasks"):
         env.reset(seed=0, options={"command": PUSH})
     env.close()
+
+
+@pytest.mark.slow
+def test_episode_records_show_the_phases_and_whether_the_policy_came_back_after_a_strike():
+    """Issue 11: where an episode went (its phases, repeats collapsed) and, per physical strike, whether the
+    hand was at the target again and the target held again after it. The scripted expert does not replan:
+    after a take it never grasps again; a slid push target it meets again on its way."""
+    from tfa_lightning.rollout.runner import run_episode
+
+    def record(kinds, command, seed):
+        env = TabletopEnv(sim={"image_size": 32}, disturbance={"kinds": kinds, "trigger": "state"} if kinds else None)
+        rec = run_episode(env, ScriptedExpert(env), command, seed).record()
+        env.close()
+        return rec
+
+    clean = record([], PICK, 4)
+    assert clean["success"] and clean["phases"] == ["approach", "grasp", "lift", "return", "done"]
+    assert clean["after_physical"] == []
+    taken = record(["take"], PICK, 4)
+    [after] = taken["after_physical"]
+    assert after["kind"] == "take" and after["step"] == taken["disturbances"][0]["step"]
+    assert taken["phases"][:3] == ["approach", "grasp", "lift"] and "lift" not in taken["phases"][3:]
+    assert not after["held_again"] and taken["failure"] == "not_done"
+    slid = record(["slide"], PUSH, 3)
+    assert slid["after_physical"][0]["reached_again"] and slid["phases"].count("push") == 2

@@ -14,6 +14,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from tfa_lightning.core.commands import Command
+from tfa_lightning.sim.disturbances import PHYSICAL
 
 
 class Policy(Protocol):
@@ -57,6 +58,11 @@ class EpisodeResult:
             # whether one of those could have been the named object (a rival: the command not followed)
             "reached": bool(self.info.get("ever_reached")),
             "task_done": bool(self.info.get("ever_task_done")),
+            # the task's phases in the order the episode went through them (repeats collapsed: a re-grasp
+            # shows as ... lift, grasp, lift ...), and per physical strike whether the policy noticed: the
+            # hand at the target again after it, the target held (pick) after it
+            "phases": list(self.info.get("phases", [])),
+            "after_physical": list(self.info.get("after_physical", [])),
             "moved": list(self.info.get("moved", [])),
             "rival_moved": bool(self.info.get("rival_moved")),
         }
@@ -96,6 +102,8 @@ def run_episode(env, policy: Policy, command: Command, seed: int, record: bool =
     frames, segs, states, actions = [], [], [], []
     ever_reached = ever_done = False
     steps = 0
+    phases = [info["phase"]] if "phase" in info else []
+    reached_at, held_at = [], []  # the steps at which the hand was at the target / the target held (phase lift)
     while True:
         # A policy trained with joint sensing (needs_state) also reads the measured joints.
         act = policy.act(obs, state=info["state"]) if getattr(policy, "needs_state", False) else policy.act(obs)
@@ -109,10 +117,20 @@ def run_episode(env, policy: Policy, command: Command, seed: int, record: bool =
         steps += 1
         ever_reached |= bool(info.get("reached"))
         ever_done |= bool(info.get("task_done"))
+        if info.get("reached"):
+            reached_at.append(steps)
+        if info.get("phase") == "lift":
+            held_at.append(steps)
+        if "phase" in info and (not phases or phases[-1] != info["phase"]):
+            phases.append(info["phase"])
         if terminated or truncated:
             break
     last = {k: v for k, v in info.items() if k not in _ARRAY_KEYS}
-    last.update(ever_reached=ever_reached, ever_task_done=ever_done)
+    strikes = [d for d in info.get("disturbances", []) if d.get("kind") in PHYSICAL]
+    last.update(ever_reached=ever_reached, ever_task_done=ever_done, phases=phases,
+                after_physical=[{"kind": d["kind"], "step": int(d["step"]),
+                                 "reached_again": any(t > d["step"] for t in reached_at),
+                                 "held_again": any(t > d["step"] for t in held_at)} for d in strikes])
     success = bool(info.get("success"))
     result = EpisodeResult(
         command=command.sentence,
