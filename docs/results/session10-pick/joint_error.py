@@ -25,17 +25,18 @@ def main() -> None:
     ap.add_argument("ckpts", nargs="+")
     a = ap.parse_args()
     torch.set_num_threads(1)
-    first = load_policy(a.ckpts[0]).hparams
-    window, offset = int(first["model"]["agent_context"]), int(first["data_info"]["target_offset"])
-    dm = policy_windows(first, a.dataset, a.mask_dir)
+    policies = {path: load_policy(path).eval() for path in a.ckpts}
+    windows = {p: (int(m.hparams["model"]["agent_context"]), int(m.hparams["data_info"]["target_offset"]))
+               for p, m in policies.items()}
+    first = a.ckpts[0]
+    for path, got in windows.items():
+        if got != windows[first]:
+            raise SystemExit(f"{path}: trained on windows of {got[0]} steps, targets {got[1]} on, but {first} on "
+                             f"{windows[first][0]} and {windows[first][1]}; compare checkpoints of one window setting")
+    dm = policy_windows(dict(policies[first].hparams), a.dataset, a.mask_dir)
     print("| checkpoint | " + " | ".join(JOINTS) + " | mean |")
     print("|---" * (len(JOINTS) + 2) + "|")
-    for path in a.ckpts:
-        policy = load_policy(path).eval()
-        got = (int(policy.hparams["model"]["agent_context"]), int(policy.hparams["data_info"]["target_offset"]))
-        if got != (window, offset):
-            raise SystemExit(f"{path}: trained on windows of {got[0]} steps, targets {got[1]} on, but "
-                             f"{a.ckpts[0]} on {window} and {offset}; compare checkpoints of one window setting")
+    for path, policy in policies.items():
         total, n = torch.zeros(8), 0
         for batch in dm.val_dataloader():
             with torch.no_grad():

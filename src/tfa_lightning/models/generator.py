@@ -66,9 +66,8 @@ class Generator(nn.Module):
         """z [N, d_z] (and bow [N, V] when built with a vocabulary) -> (x' [N,3,H,W], m' [N,3,H,W] or None)."""
         n = z.shape[0]
         if self.broadcast:
-            side = 2 * self.side
-            h = self.low(self.start(torch.cat([z[:, :, None, None].expand(n, -1, side, side),
-                                               coordinate_grid(n, side, z)], 1)))
+            grid = coordinate_grid(n, 2 * self.side, z)
+            h = self.low(self.start(torch.cat([tile(z, grid), grid], 1)))
         else:
             h = self.low(self.project_norm(self.project(z).view(n, -1, self.side, self.side)))
         if self.vocab_size:

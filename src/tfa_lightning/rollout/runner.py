@@ -103,7 +103,7 @@ def run_episode(env, policy: Policy, command: Command, seed: int, record: bool =
     ever_reached = ever_done = False
     steps = 0
     phases = [info["phase"]] if "phase" in info else []
-    reached_at, held_at = [], []  # the steps at which the hand was at the target / the target held (phase lift)
+    last_reached = last_held = -1  # the last step at which the hand was at the target / the target held (lift)
     while True:
         # A policy trained with joint sensing (needs_state) also reads the measured joints.
         act = policy.act(obs, state=info["state"]) if getattr(policy, "needs_state", False) else policy.act(obs)
@@ -118,9 +118,9 @@ def run_episode(env, policy: Policy, command: Command, seed: int, record: bool =
         ever_reached |= bool(info.get("reached"))
         ever_done |= bool(info.get("task_done"))
         if info.get("reached"):
-            reached_at.append(steps)
+            last_reached = steps
         if info.get("phase") == "lift":
-            held_at.append(steps)
+            last_held = steps
         if "phase" in info and (not phases or phases[-1] != info["phase"]):
             phases.append(info["phase"])
         if terminated or truncated:
@@ -129,8 +129,8 @@ def run_episode(env, policy: Policy, command: Command, seed: int, record: bool =
     strikes = [d for d in info.get("disturbances", []) if d.get("kind") in PHYSICAL]
     last.update(ever_reached=ever_reached, ever_task_done=ever_done, phases=phases,
                 after_physical=[{"kind": d["kind"], "step": int(d["step"]),
-                                 "reached_again": any(t > d["step"] for t in reached_at),
-                                 "held_again": any(t > d["step"] for t in held_at)} for d in strikes])
+                                 "reached_again": last_reached > d["step"],
+                                 "held_again": last_held > d["step"]} for d in strikes])
     success = bool(info.get("success"))
     result = EpisodeResult(
         command=command.sentence,
