@@ -193,9 +193,11 @@ if __name__ == "__main__":
 """
 
 
-def test_a_killed_parent_takes_its_workers_with_it(tmp_path):
+@pytest.mark.parametrize("how", ["SIGTERM", "SIGKILL"])
+def test_a_killed_parent_takes_its_workers_with_it(tmp_path, how):
     """SIGTERM to a collection or evaluation with workers ends the workers too (they used to go on writing
-    episodes into the folder the user was removing)."""
+    episodes into the folder the user was removing), and so does SIGKILL, which runs no shutdown (the
+    workers of a killed train.py used to live on, orphaned, at full load)."""
     import os
     import signal
     import subprocess
@@ -208,7 +210,7 @@ def test_a_killed_parent_takes_its_workers_with_it(tmp_path):
     while not pids_file.exists() and time.time() < deadline:
         time.sleep(0.1)
     workers = json.loads(pids_file.read_text())
-    parent.send_signal(signal.SIGTERM)
+    parent.send_signal(getattr(signal, how))
     code = parent.wait(timeout=30)
 
     def alive(pid: int) -> bool:
@@ -225,7 +227,8 @@ def test_a_killed_parent_takes_its_workers_with_it(tmp_path):
     for p in left:
         os.kill(p, signal.SIGKILL)  # leave nothing running whatever the outcome
     assert not left, f"workers {left} outlived their parent"
-    assert code == 128 + signal.SIGTERM  # the parent ended as SystemExit(143), through the pool's shutdown
+    if how == "SIGTERM":
+        assert code == 128 + signal.SIGTERM  # the parent ended as SystemExit(143), through the pool's shutdown
 
 
 def test_the_sigterm_handler_lives_only_as_long_as_the_workers():

@@ -11,6 +11,8 @@ exception's cause.
 
 from __future__ import annotations
 
+import ctypes
+import os
 import pickle
 import signal
 import sys
@@ -32,7 +34,28 @@ class WorkerTraceback(Exception):
     """The traceback of an exception raised in a worker process (shown as its cause)."""
 
 
-def _remember(init: Callable[..., Any] | None, initargs: tuple) -> None:
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def _die_with_owner(owner: int) -> None:
+    """Linux: have the kernel SIGTERM this worker when its parent dies, even by SIGKILL (or out of memory),
+    which runs no shutdown: such workers used to go on, orphaned, eating the cores. The parent is the
+    process that made the pool (spawn) or its forkserver, which ends with it; the thread that made the
+    pool must outlive it (the kernel watches that thread)."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):  # no libc to ask: the SIGTERM path still ends the workers
+        return
+    try:
+        os.kill(owner, 0)
+    except ProcessLookupError:  # the owner died before prctl ran: nothing will signal us, so end now
+        os._exit(1)
+
+
+def _remember(owner: int, init: Callable[..., Any] | None, initargs: tuple) -> None:
+    _die_with_owner(owner)
     _STATE.clear()
     _STATE.update(init=init, initargs=initargs, ready=init is None)
 
@@ -138,7 +161,7 @@ class WorkerPool:
         if self._pool is None:
             self._sigterm_set = self._sigterm_set or _exit_on_sigterm()
             self._pool = ProcessPoolExecutor(min(self.workers, max(1, len(jobs))), mp_context=get_context(self.context),
-                                             initializer=_remember, initargs=(self.init, self.initargs))
+                                             initializer=_remember, initargs=(os.getpid(), self.init, self.initargs))
         futures: dict[Future, int] = {self._pool.submit(_call, fn, job): i for i, job in enumerate(jobs)}
         done: dict[int, Any] = {}
         next_out = 0
