@@ -500,6 +500,9 @@ def test_target_weighted_m_term_and_l_where_are_their_formulas_and_l_where_learn
                                                                       shuffle=True))
     first, last = np.mean([h["where"] for h in history.history[:5]]), np.mean([h["where"] for h in history.history[-5:]])
     assert last < 0.5 * first, (first, last)
+    # validation logs how far the read-out is from the mask centroid, in pixels, beside a fixed spot
+    got = trainer().validate(module, DataLoader(with_mask(windows(8, seed=1)), batch_size=8), verbose=False)[0]
+    assert 0 < got["val/where_px"] < got["val/where_px_mean"], got
 
     with pytest.raises(ValueError, match="use_masks"):
         LitPolicy(model_config("wo_tfa", loss_weights={**weights, "rec_masked": 1.0}), DATA_INFO)

@@ -9,7 +9,7 @@ import torch
 
 from tfa_lightning.lit.policy import masked_rec_loss
 from tfa_lightning.models.generator import Generator
-from tfa_lightning.models.reconstruction_metrics import psnr, reconstruction_metrics, weighted_centroid
+from tfa_lightning.models.reconstruction_metrics import psnr, reconstruction_metrics, weighted_centroid, where_metrics
 from tfa_lightning.report.reconstruction import markdown, run_metrics
 
 
@@ -31,6 +31,20 @@ def test_centroid_is_the_weighted_mean_pixel_and_the_centre_for_an_empty_map():
     w[0, 3, 5] = 2.0
     w[0, 5, 5] = 2.0
     assert torch.equal(weighted_centroid(w), torch.tensor([[4.0, 5.0], [4.0, 5.0]]))
+
+
+def test_where_metric_is_the_read_outs_distance_in_pixels_to_the_mask_centroid():
+    """E's side of m' (issue 13): the L_where read-out, on L_where's [-1, 1] scale, against the mask centroid."""
+    mask = torch.zeros(2, 33, 33)
+    mask[0, 8, 8] = mask[1, 24, 24] = 1.0
+    exact = torch.tensor([[-0.5, -0.5], [0.5, 0.5]])  # (8, 8) and (24, 24) on a 33-pixel frame
+    got = where_metrics(exact, mask)
+    assert float(got["where_px"]) == pytest.approx(0.0, abs=1e-5)
+    assert float(got["where_px_mean"]) == pytest.approx(math.hypot(8, 8))  # both 8 px each way from the mean spot
+    off = where_metrics(exact + torch.tensor([[0.25, 0.0], [0.0, -0.25]]), mask)  # 4 px off each
+    assert float(off["where_px"]) == pytest.approx(4.0)
+    fixed = where_metrics(torch.zeros(2, 2), mask)  # always the centre: the mean spot's answer
+    assert float(fixed["where_px"]) == pytest.approx(float(fixed["where_px_mean"]))
 
 
 def test_centroid_distance_measures_where_m_prime_puts_the_target_against_a_mean_spot_baseline():

@@ -42,7 +42,7 @@ from tfa_lightning.models.discriminator import Discriminator, DiscriminatorOutpu
 from tfa_lightning.models.encoder import Encoder, reparameterize
 from tfa_lightning.models.generator import Generator
 from tfa_lightning.models.motor import MotorNetwork
-from tfa_lightning.models.reconstruction_metrics import reconstruction_metrics, weighted_centroid
+from tfa_lightning.models.reconstruction_metrics import reconstruction_metrics, weighted_centroid, where_metrics
 
 MODEL_KEYS = (
     "name", "use_generator", "use_discriminator", "use_masks", "use_prior", "use_state", "image_size", "width",
@@ -414,7 +414,8 @@ class LitPolicy(pl.LightningModule):
     def validation_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> None:
         """Motor NLL and the action MSE (denormalised, rad; gripper in [0, 1]) of the mode, z = mu; with
         G, how well it rebuilds each window's last frame (``models.reconstruction_metrics``: x' PSNR and
-        m' centroid distance, each beside its baseline; medians per batch, averaged over batches)."""
+        m' centroid distance, each beside its baseline; medians per batch, averaged over batches); with
+        L_where, how far its read-out of z is from the teacher's mask centroid (``where_metrics``)."""
         frames = batch["frames"]
         b, t = frames.shape[:2]
         bow = self.command_input(batch["bow"]).repeat_interleave(t, 0)
@@ -431,12 +432,15 @@ class LitPolicy(pl.LightningModule):
             bow_o, keep = other
             swapped = self.action_error(self.motor_params(frames[keep], bow_o[keep], batch, keep), batch["targets"][keep])
             self.log("val/command_gap", (swapped - mse[keep]).mean(), batch_size=int(keep.sum()))
+        last = torch.arange(b, device=frames.device) * t + t - 1  # each window's last frame
         if self.generator is not None:
-            last = torch.arange(b, device=frames.device) * t + t - 1
             x_prime, m_prime = self.generator(mu[last], bow[last])
             m = batch["masks"].flatten(0, 1)[last] if self.cfg["use_masks"] else None
             rec = reconstruction_metrics(frames.flatten(0, 1)[last], x_prime, m, m_prime)
             self.log_dict({f"val/{k}": v for k, v in rec.items()}, batch_size=b)
+        if self.where is not None:  # does z say where the named object is (E's side of m')?
+            where = where_metrics(self.where(mu[last]), batch["mask"].flatten(0, 1)[last])
+            self.log_dict({f"val/{k}": v for k, v in where.items()}, batch_size=b)
 
     # ---- helpers for figures and the agent ----
 

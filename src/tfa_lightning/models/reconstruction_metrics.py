@@ -12,6 +12,10 @@
   frame's centre, wherever it draws the target (until session 10 the whole |m'| was weighed: ~15 px
   whatever G drew). The baseline is every frame's distance to the mean centroid of the frames
   compared (a G that always paints the average spot).
+- ``where_metrics``: the same question asked of E alone, for policies with L_where: how far the
+  linear read-out of z (``LitPolicy.where``) is from the teacher's mask centroid, the target of
+  L_where, in pixels, beside the same fixed-spot baseline. With both logged, an m' that misses the
+  target tells whether z does not say where it is (E) or G does not draw it (issue 13).
 """
 
 from __future__ import annotations
@@ -62,3 +66,14 @@ def reconstruction_metrics(x: Tensor, x_prime: Tensor, m: Tensor | None = None,
         out["m_centroid_px"] = (content_centroid(m_prime) - target).norm(dim=1).median()
         out["m_centroid_px_mean"] = (target.mean(0, keepdim=True) - target).norm(dim=1).median()
     return out
+
+
+def where_metrics(where: Tensor, mask: Tensor) -> dict[str, Tensor]:
+    """``where_px``: the median distance in pixels between the read-out ``where`` [N, 2] ((row, column)
+    scaled to [-1, 1], as ``lit.policy.where_loss`` trains it) and the centroid of the teacher's masks
+    [N, H, W]; ``where_px_mean``: the same for the mean centroid of the frames (a fixed spot)."""
+    h, w = mask.shape[-2:]
+    scale = torch.tensor([h - 1, w - 1], dtype=mask.dtype, device=mask.device)
+    target = weighted_centroid(mask)
+    return {"where_px": ((where + 1) / 2 * scale - target).norm(dim=1).median(),
+            "where_px_mean": (target.mean(0, keepdim=True) - target).norm(dim=1).median()}

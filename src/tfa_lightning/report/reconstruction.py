@@ -19,8 +19,10 @@ import json
 from collections.abc import Sequence
 from pathlib import Path
 
-COLUMNS = ("val/x_psnr", "val/x_psnr_mean_frame", "val/m_centroid_px", "val/m_centroid_px_mean")
-HEADERS = ("x' PSNR (dB)", "mean frame (dB)", "m' centroid (px)", "mean spot (px)")
+COLUMNS = ("val/x_psnr", "val/x_psnr_mean_frame", "val/m_centroid_px", "val/m_centroid_px_mean", "val/where_px",
+           "val/where_px_mean")
+HEADERS = ("x' PSNR (dB)", "mean frame (dB)", "m' centroid (px)", "mean spot (px)", "L_where read-out (px)",
+           "its mean spot (px)")  # the last two: policies with L_where only (E's side: does z say where?)
 
 
 def run_metrics(run: str | Path) -> list[dict[str, float]]:
