@@ -41,3 +41,7 @@ final_eval:
 # Teachers are trained once per dataset and teacher config and shared by every run on it.
 teacher_root: ${data.root}/teachers
 torch_threads: ${oc.env:TFA_TORCH_THREADS,2}
+# true: the policy's conv nets train in channels-last memory (NHWC), the same losses to float rounding; checkpoints
+# load into either format. Measured (benchmarks/bench_memory_format.py, session 12): D+G step 0.89x the time at
+# 1 torch thread (two runs side by side, TFA_TORCH_THREADS=1), 0.99x at 2 threads (the main job): off by default.
+channels_last: false

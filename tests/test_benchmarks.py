@@ -61,6 +61,14 @@ def test_denormal_sides_alternate_and_report_a_ratio():
     assert r["kept_s"]["median"] > 0 and r["flushed_s"]["median"] > 0
 
 
+@pytest.mark.slow
+def test_memory_format_sides_give_the_same_losses_and_a_ratio():
+    r = _run("bench_memory_format.py")
+    (d, g), (d_cl, g_cl) = r["losses"]["default"], r["losses"]["channels_last"]
+    assert d == pytest.approx(d_cl, rel=1e-4) and g == pytest.approx(g_cl, rel=1e-4) and g > 0
+    assert r["order"] == [["default", "channels_last"], ["channels_last", "default"]] and len(r["ratio"]["per_round"]) == 2
+
+
 @pytest.mark.parametrize("work", ["teacher", "policy"])
 def test_malloc_probe_runs_both_sides(push_dataset, work):
     """probe_malloc.py: the teacher's step on real frames (or a fresh policy's D and G step) under glibc's

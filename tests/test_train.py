@@ -29,7 +29,7 @@ def run_train(args: list[str], cwd: Path, data_root: Path, check: bool = True) -
 
 @pytest.mark.slow
 def test_main_job_trains_teacher_policy_and_evaluates(push_dataset, data_root, tmp_path):
-    run_train(["model=tfa", "task=push", *TINY_ROLLOUTS], tmp_path, data_root)
+    run_train(["model=tfa", "task=push", *TINY_ROLLOUTS, "channels_last=true"], tmp_path, data_root)
     run = tmp_path / "outputs" / "push-tfa-tiny-seed0"
     summary = json.loads((run / "summary.json").read_text())
     # The teacher was trained once on this dataset and its masks cached beside it.
@@ -38,6 +38,11 @@ def test_main_job_trains_teacher_policy_and_evaluates(push_dataset, data_root, t
     assert any(Path(summary["mask_dir"]).glob("episode_*.npy"))
     assert Path(summary["best_ckpt"]).is_file() and summary["best_ckpt"].split("/")[-1].startswith("best-")
     assert any((run / "rollouts").rglob("*.mp4"))  # the callback's rollout videos
+    # the policy trained in channels-last memory (channels_last=true, as asked); the rollouts and the final
+    # evaluation below loaded it into default-format modules and eval.py reproduces them
+    convs = [v for v in torch.load(summary["best_ckpt"], map_location="cpu", weights_only=False)["state_dict"].values()
+             if v.dim() == 4 and min(v.shape[1:]) > 1]
+    assert convs and all(v.is_contiguous(memory_format=torch.channels_last) and not v.is_contiguous() for v in convs)
     ev = summary["evaluation"]
     assert {"success", "results"} <= set(ev)
     results = json.loads(Path(ev["results"]).read_text())["protocols"]["benign"]

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import lightning.pytorch as L
+import torch
 from hydra.core.hydra_config import HydraConfig
 from hydra.utils import get_class, instantiate
 from lightning.pytorch.loggers import WandbLogger
@@ -273,6 +274,8 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     # eval.py reads the task and the training seed (tables merge over it) from the checkpoint
     model_cfg = dict(plain(cfg.model), task=cfg.task.name, training_seed=int(cfg.seed))
     module = build_module(model_cfg, dm.data_info)
+    if cfg.get("channels_last", False):
+        module.to(memory_format=torch.channels_last)
     trainer: L.Trainer = instantiate(cfg.trainer, logger=instantiate_loggers(cfg, out_dir, resume) or False,
                                      callbacks=instantiate_callbacks(cfg))
     trainer.fit(module, datamodule=dm, ckpt_path=None if resume is None else str(resume.path))
