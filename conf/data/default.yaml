@@ -11,7 +11,8 @@ target_offset: ${experiment.data.target_offset}   # experiment: the policy learn
 window_stride: ${experiment.data.window_stride}   # experiment: training windows start every n steps (null: tiles)
 num_workers: 0                   # DataLoader workers (0 or 1 on 2 cores)
 pin_memory: false
-in_memory: false                 # decode every frame once at setup instead of on access
+in_memory: ${scale.data_in_memory}  # decode every frame once at setup instead of on access: the same batches,
+                                    # 100-124 -> 36-43 ms a batch of 16 windows at scale=cpu (session 12, a busy machine)
 # Collection (collect_dataset) when the dataset does not exist yet; the DataModule only names
 # the collect.py command for a missing dataset with them.
 episodes_per_command: ${scale.episodes_per_command}

@@ -15,3 +15,4 @@ teacher_epochs: 5          # the attention "clicks" in epoch 1 and is settled by
 eval_episodes: 20          # closed-loop episodes per command in the final evaluation
 rollout_every: 5           # closed-loop rollouts (and best-checkpoint choice) every N epochs
 rollout_episodes: 8        # per command in each rollout check (4 x 4 were too few to pick the best epoch)
+data_in_memory: true  # the DataModule holds the decoded frames (~0.25 GB for push): no PNG decoding in the training loop

@@ -15,3 +15,4 @@ teacher_epochs: 30
 eval_episodes: 50
 rollout_every: 10
 rollout_episodes: 4
+data_in_memory: false  # 150 demos per command at 128 x 128 would hold several GB: decode on access

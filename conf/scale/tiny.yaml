@@ -15,3 +15,4 @@ teacher_epochs: 1
 eval_episodes: 1
 rollout_every: 1
 rollout_episodes: 1
+data_in_memory: true  # as at scale=cpu
