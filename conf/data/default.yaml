@@ -12,7 +12,7 @@ window_stride: ${experiment.data.window_stride}   # experiment: training windows
 num_workers: 0                   # DataLoader workers (0 or 1 on 2 cores)
 pin_memory: false
 in_memory: ${scale.data_in_memory}  # decode every frame once at setup instead of on access: the same batches,
-                                    # 100-124 -> 36-43 ms a batch of 16 windows at scale=cpu (session 12, a busy machine)
+                                    # 65-75 -> 23-25 ms a batch of 16 windows at scale=cpu (session 12)
 # Collection (collect_dataset) when the dataset does not exist yet; the DataModule only names
 # the collect.py command for a missing dataset with them.
 episodes_per_command: ${scale.episodes_per_command}
