@@ -95,7 +95,7 @@ def main() -> None:
     print("| G start | m term | G trained on z = | m' peak off (px) | fixed spot (px) | x' PSNR (dB) | mean frame (dB) "
           "| m' PSNR (dB) | s |")
     print("|---|---|---|---|---|---|---|---|---|")
-    own = policy.cfg["generator_broadcast"] and "broadcast" or "linear"
+    own = "broadcast" if policy.cfg["generator_broadcast"] else "linear"
     print(row(policy.generator, val, f"{own} (the policy's own G, trained jointly)", policy.cfg["masked_rec"],
               "sampled, E trained with it", 0))
     for start, weighting, z in VARIANTS[args.first:]:

@@ -42,7 +42,7 @@ from tfa_lightning.models.discriminator import Discriminator, DiscriminatorOutpu
 from tfa_lightning.models.encoder import Encoder, reparameterize
 from tfa_lightning.models.generator import Generator
 from tfa_lightning.models.motor import MotorNetwork
-from tfa_lightning.models.reconstruction_metrics import reconstruction_metrics, weighted_centroid, where_metrics
+from tfa_lightning.models.reconstruction_metrics import reconstruction_metrics, unit_centroid, where_metrics
 
 MODEL_KEYS = (
     "name", "use_generator", "use_discriminator", "use_masks", "use_prior", "use_state", "image_size", "width",
@@ -141,9 +141,7 @@ def where_loss(where: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     the centroid of the teacher's mask [N, H, W] in (row, column) scaled to [-1, 1]. m' asks z for the
     named object too, but through G: at the cpu scale z at the first frame (arm at home) did not hold
     the target's position (a ridge probe's R^2 < 0) while the command moved mu by more than its spread."""
-    h, w = mask.shape[-2:]
-    scale = torch.tensor([h - 1, w - 1], dtype=mask.dtype, device=mask.device)
-    return F.mse_loss(where, weighted_centroid(mask) / scale * 2 - 1)
+    return F.mse_loss(where, unit_centroid(mask))
 
 
 def _class_loss(out: DiscriminatorOutput, objects: torch.Tensor, colours: torch.Tensor) -> torch.Tensor:

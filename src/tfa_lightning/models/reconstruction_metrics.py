@@ -68,12 +68,23 @@ def reconstruction_metrics(x: Tensor, x_prime: Tensor, m: Tensor | None = None,
     return out
 
 
-def where_metrics(where: Tensor, mask: Tensor) -> dict[str, Tensor]:
-    """``where_px``: the median distance in pixels between the read-out ``where`` [N, 2] ((row, column)
-    scaled to [-1, 1], as ``lit.policy.where_loss`` trains it) and the centroid of the teacher's masks
-    [N, H, W]; ``where_px_mean``: the same for the mean centroid of the frames (a fixed spot)."""
+def _half_extent(mask: Tensor) -> Tensor:
+    """Pixels per unit of the [-1, 1] scale, per (row, column), of maps [N, H, W]."""
     h, w = mask.shape[-2:]
-    scale = torch.tensor([h - 1, w - 1], dtype=mask.dtype, device=mask.device)
-    target = weighted_centroid(mask)
-    return {"where_px": ((where + 1) / 2 * scale - target).norm(dim=1).median(),
-            "where_px_mean": (target.mean(0, keepdim=True) - target).norm(dim=1).median()}
+    return torch.tensor([(h - 1) / 2, (w - 1) / 2], dtype=mask.dtype, device=mask.device)
+
+
+def unit_centroid(mask: Tensor) -> Tensor:
+    """The centroid (row, column) [N, 2] of weight maps [N, H, W] on the [-1, 1] scale of the frame:
+    what L_where's read-out of z is trained to say (``lit.policy.where_loss``)."""
+    return weighted_centroid(mask) / _half_extent(mask) - 1
+
+
+def where_metrics(where: Tensor, mask: Tensor) -> dict[str, Tensor]:
+    """``where_px``: the median distance in pixels between the read-out ``where`` [N, 2] (on the scale of
+    ``unit_centroid``) and the centroid of the teacher's masks [N, H, W]; ``where_px_mean``: the same for
+    the mean centroid of the frames (a fixed spot)."""
+    target = unit_centroid(mask)
+    px = _half_extent(mask)
+    return {"where_px": ((where - target) * px).norm(dim=1).median(),
+            "where_px_mean": ((target.mean(0, keepdim=True) - target) * px).norm(dim=1).median()}
