@@ -226,6 +226,16 @@ def test_in_memory_workers_and_command_filter_give_the_same_samples(push_dataset
     assert loaded.val_dataloader().persistent_workers
     for key in a:
         torch.testing.assert_close(a[key], b[key], msg=key)
+    held = loaded.train_set.store.episodes[0]  # windows never read the seg: only the frames are held
+    assert held.frames is not None and held.segs is None
+    lazy_frames = EpisodeDataModule(push_dataset, mode="frames", batch_size=3, commands=[box])
+    held_frames = EpisodeDataModule(push_dataset, mode="frames", batch_size=3, commands=[box], in_memory=True)
+    lazy_frames.setup()
+    held_frames.setup()
+    assert held_frames.val_set.store.episodes[0].segs is not None
+    a, b = next(iter(lazy_frames.val_dataloader())), next(iter(held_frames.val_dataloader()))
+    for key in a:
+        torch.testing.assert_close(a[key], b[key], msg=key)  # target_mask comes from the seg
     with pytest.raises(ValueError, match="not in the dataset"):
         EpisodeDataModule(push_dataset, commands=["pick up the red bowl"]).setup()
 

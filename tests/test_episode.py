@@ -44,6 +44,9 @@ def test_round_trip_is_lossless(tmp_path, episode):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["episode_000001"]  # no temp folder left behind
     lean = read_episode(episode, images=False)
     assert lean.frames is None and lean.length == 5
+    no_seg = read_episode(episode, segs=False)
+    assert no_seg.segs is None
+    np.testing.assert_array_equal(no_seg.frames, frames)
 
 
 def test_failed_write_leaves_nothing(tmp_path):

@@ -55,10 +55,12 @@ def open_manifest(root: Path, hint: str) -> dict[str, Any]:
 
 
 class EpisodeStore:
-    """The episodes of one split: meta, states and actions in memory, images decoded on demand."""
+    """The episodes of one split: meta, states and actions in memory, images decoded on demand
+    (``in_memory``: frames decoded once here, and the seg too where ``segs``; the policy's windows
+    never read the seg)."""
 
-    def __init__(self, paths: list[Path], in_memory: bool, mask_dir: Path | None) -> None:
-        self.episodes = [read_episode(p, images=in_memory) for p in paths]
+    def __init__(self, paths: list[Path], in_memory: bool, mask_dir: Path | None, segs: bool = True) -> None:
+        self.episodes = [read_episode(p, images=in_memory, segs=in_memory and segs) for p in paths]
         self.commands: list[Command] = [e.command for e in self.episodes]
         self.mask_dir = mask_dir
         self._masks: OrderedDict[Path, np.ndarray] = OrderedDict()

@@ -73,7 +73,8 @@ class EpisodeDataModule(L.LightningDataModule):
                                  f"(it has {sorted(known)})")
 
         def store(names: list[str]) -> EpisodeStore:
-            s = EpisodeStore([self.root / n for n in sorted(names)], self.in_memory, self.mask_dir)
+            s = EpisodeStore([self.root / n for n in sorted(names)], self.in_memory, self.mask_dir,
+                             segs=self.mode == "frames")
             if wanted is not None:
                 keep = [k for k, c in enumerate(s.commands) if c.sentence in wanted]
                 s.episodes = [s.episodes[k] for k in keep]
