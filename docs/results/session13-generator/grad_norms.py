@@ -13,6 +13,7 @@ with it.
 """
 
 import argparse
+import itertools
 
 import torch
 import torch.nn.functional as F
@@ -63,7 +64,7 @@ def main() -> None:
     dm = policy_windows(dict(policy.hparams), args.data, args.masks)
     g_params, e_params = list(policy.generator.parameters()), list(policy.encoder.parameters())
     rows: dict[str, list[tuple[float, float, float]]] = {}
-    for k, batch in zip(range(args.batches), dm.train_dataloader()):
+    for batch in itertools.islice(dm.train_dataloader(), args.batches):
         inp = policy.inputs(batch)
         fwd = policy.visual_forward(inp)
         for name, loss in terms(policy, inp, fwd).items():
