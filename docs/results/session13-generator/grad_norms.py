@@ -19,7 +19,7 @@ import torch
 import torch.nn.functional as F
 
 from tfa_lightning.lit.datamodule import policy_windows
-from tfa_lightning.lit.policy import _class_loss, load_policy, masked_rec_loss, where_loss
+from tfa_lightning.lit.policy import _class_loss, load_policy, masked_rec_loss
 
 
 def terms(policy, inp: dict, fwd: dict) -> dict[str, torch.Tensor]:
@@ -33,7 +33,7 @@ def terms(policy, inp: dict, fwd: dict) -> dict[str, torch.Tensor]:
     if policy.cfg["use_masks"]:
         out["rec m"] = w["rec"] * w["rec_masked"] * masked_rec_loss(fwd["m_prime"], vis["m"], weigh)
     if policy.where is not None:
-        out["where"] = w["where"] * where_loss(policy.where(fwd["z"]), inp["mask"])
+        out["where"] = w["where"] * policy._where(inp, fwd)  # on shifted copies (where_shift), as trained
     if fwd["logvar"] is not None:
         mu, logvar = fwd["mu"], fwd["logvar"]
         kl = (-0.5 * (1 + logvar - mu.pow(2) - logvar.exp())).sum(-1).mean()
