@@ -60,7 +60,7 @@ class EpisodeStore:
     never read the seg)."""
 
     def __init__(self, paths: list[Path], in_memory: bool, mask_dir: Path | None, segs: bool = True) -> None:
-        self.episodes = [read_episode(p, images=in_memory, segs=in_memory and segs) for p in paths]
+        self.episodes = [read_episode(p, images=in_memory, segs=segs) for p in paths]
         self.commands: list[Command] = [e.command for e in self.episodes]
         self.mask_dir = mask_dir
         self._masks: OrderedDict[Path, np.ndarray] = OrderedDict()

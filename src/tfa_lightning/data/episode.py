@@ -281,15 +281,15 @@ def validate_episode(path: Path | str, decode: bool = False) -> dict[str, Any]:
     return meta
 
 
-def read_episode(path: Path | str, images: bool = True, segs: bool | None = None) -> Episode:
+def read_episode(path: Path | str, images: bool = True, segs: bool = True) -> Episode:
     """Read and validate an episode folder; ``images=False`` skips decoding frames and seg,
-    ``segs=False`` only the seg (default: as ``images``)."""
+    ``segs=False`` only the seg."""
     path = Path(path)
     meta, states, actions = _open(path)
     episode = Episode(path=path, meta=meta, states=states, actions=actions)
     if images:
         T, size = meta["length"], tuple(meta["image_size"])
         episode.frames = np.stack([read_png(path / "frames" / f"{t:06d}.png", "frames", size) for t in range(T)])
-        if images if segs is None else segs:
+        if segs:
             episode.segs = np.stack([read_png(path / "seg" / f"{t:06d}.png", "seg", size) for t in range(T)])
     return episode
