@@ -541,3 +541,37 @@ def test_random_shift_moves_a_windows_frames_and_masks_together_in_training_only
     assert not torch.equal(inp["x"], batch["frames"].flatten(0, 1))
     module.eval()
     assert torch.equal(module.inputs(batch)["x"], batch["frames"].flatten(0, 1))
+
+
+def test_masked_detach_keeps_the_m_terms_out_of_e_and_gives_g_the_same_gradients():
+    """masked_detach (beyond the paper): the losses are the same numbers, G's gradients are the same, and E's
+    gradient from L_rec is only the x' term's, while by default the m term reaches E too."""
+    torch.manual_seed(0)
+    paper = LitPolicy(model_config("tfa"), DATA_INFO).train()
+    detach = LitPolicy(model_config("tfa", masked_detach=True), DATA_INFO).train()
+    detach.load_state_dict(paper.state_dict())
+    batch = _batch()
+
+    def grads(module, term):
+        module.zero_grad()
+        torch.manual_seed(1)
+        inp = module.inputs(batch)
+        fwd = module.visual_forward(inp)
+        losses = module.generator_losses(inp, fwd)
+        loss = {"rec": losses["rec"], "gd": losses["gd"],
+                "x": torch.nn.functional.mse_loss(fwd["x_prime"], inp["vis"]["x"])}[term]
+        loss.backward()
+        part = lambda m: torch.cat([p.grad.flatten() for p in m.parameters() if p.grad is not None])  # noqa: E731
+        return float(loss.detach()), part(module.encoder), part(module.generator)
+
+    rec_p, e_p, g_p = grads(paper, "rec")
+    rec_d, e_d, g_d = grads(detach, "rec")
+    _, e_x, _ = grads(detach, "x")
+    assert rec_d == pytest.approx(rec_p, rel=1e-6)
+    torch.testing.assert_close(g_d, g_p)
+    torch.testing.assert_close(e_d, e_x)  # E hears only ||x' - x||^2
+    assert not torch.allclose(e_p, e_x)  # the paper's: the m term reaches E too
+    # L_GD: D's full head still reaches E through x', the masked head does not
+    _, e_gd_p, _ = grads(paper, "gd")
+    _, e_gd_d, _ = grads(detach, "gd")
+    assert e_gd_d.abs().sum() > 0 and not torch.allclose(e_gd_d, e_gd_p)

@@ -7,6 +7,7 @@ policy:
   rec_weight: 1.0         # L_rec
   rec_masked: 1.0         # weight of ||m' - m||^2 inside L_rec (the paper's: 1)
   masked_rec: uniform
+  masked_detach: false
   command_film: false
   encoder_keypoints: false
   where_weight: 0.0

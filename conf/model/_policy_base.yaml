@@ -29,6 +29,10 @@ encoder_keypoints: ${experiment.policy.encoder_keypoints}
 # experiment: how ||m' - m||^2 weights its pixels: uniform (the paper) | target (the teacher's mask pixels
 # weigh as much together as the rest of the frame: lit/policy.py masked_rec_loss)
 masked_rec: ${experiment.policy.masked_rec}
+# experiment, beyond the paper: m' is drawn from z with its gradient stopped (a second G pass), so L_rec's
+# m term and D's masked head in L_GD train G alone: G learns to draw what z holds, E learns from L_motor,
+# L_where, L_prior and the x' terms (lit/policy.py visual_forward). The paper: false (the masked branch trains E)
+masked_detach: ${experiment.policy.masked_detach}
 # experiment, beyond the paper: shift each training window by up to this many pixels (0: off; models/augment.py)
 augment_shift: ${experiment.policy.augment_shift}
 # experiment, beyond the paper: L_where reads E on a copy of the visual frames shifted by up to this many

@@ -49,6 +49,7 @@ MODEL_KEYS = (
     "z_dim", "lstm_hidden", "mdn_components", "norm", "generator_command", "z_dropout", "mdn_sigma_min",
     "loss_weights", "kl_per_pixel", "optim", "epochs", "sample_actions", "res_blocks", "visual_frames", "blind",
     "command_film", "masked_rec", "augment_shift", "encoder_keypoints", "where_shift", "generator_broadcast",
+    "masked_detach",
 )  # fmt: skip
 LOSS_WEIGHTS = ("real", "fake", "noise", "gd", "rec", "rec_masked", "prior", "motor", "fea", "where")
 MASKED_REC = ("uniform", "target")  # how ||m' - m||^2 weights its pixels (masked_rec_loss)
@@ -162,6 +163,7 @@ class LitPolicy(pl.LightningModule):
         model.setdefault("encoder_keypoints", False)  # and from before E's spatial softmax
         model.setdefault("where_shift", 0)  # and from before L_where on shifted frames
         model.setdefault("generator_broadcast", False)  # and from before G's broadcast start
+        model.setdefault("masked_detach", False)  # and from before m' could be kept out of E
         _check(model, data_info)
         self.save_hyperparameters({"model": model, "data_info": data_info})
         self.automatic_optimization = False
@@ -257,6 +259,12 @@ class LitPolicy(pl.LightningModule):
             vis = inp["vis"]
             z_vis = z if vis["index"] is None else z[vis["index"]]
             fwd["x_prime"], fwd["m_prime"] = self.generator(z_vis, vis["bow"])
+            if self.cfg["masked_detach"] and fwd["m_prime"] is not None and torch.is_grad_enabled():
+                # m' again from z with no path back to E: the m terms (L_rec's, D's masked head in L_GD) train G
+                # to draw what z holds, and E is left to the motor, L_where and x'. The same values (BatchNorm's
+                # batch statistics are the same), so only the gradients change.
+                with _frozen_running_stats(self.generator):
+                    fwd["m_prime"] = self.generator(z_vis.detach(), vis["bow"])[1]
             if self.discriminator is not None:
                 with torch.no_grad(), _frozen_running_stats(self.generator):
                     fwd["x_noise"], fwd["m_noise"] = self.generator(torch.randn_like(z_vis), vis["bow"])
