@@ -31,7 +31,8 @@ encoder_keypoints: ${experiment.policy.encoder_keypoints}
 masked_rec: ${experiment.policy.masked_rec}
 # experiment, beyond the paper: m' is drawn from z with its gradient stopped (a second G pass), so L_rec's
 # m term and D's masked head in L_GD train G alone: G learns to draw what z holds, E learns from L_motor,
-# L_where, L_prior and the x' terms (lit/policy.py visual_forward). The paper: false (the masked branch trains E)
+# L_where, L_prior and the x' terms (lit/policy.py visual_forward). The paper: false (the masked branch trains E).
+# Policies without the masked branch (wo_tfa, vae, just_encoder) have no m': for them it changes nothing.
 masked_detach: ${experiment.policy.masked_detach}
 # experiment, beyond the paper: shift each training window by up to this many pixels (0: off; models/augment.py)
 augment_shift: ${experiment.policy.augment_shift}
