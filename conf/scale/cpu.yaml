@@ -13,6 +13,8 @@ batch_size: 16
 policy_epochs: 20
 teacher_epochs: 5          # the attention "clicks" in epoch 1 and is settled by epoch 3
 eval_episodes: 20          # closed-loop episodes per command in the final evaluation
-rollout_every: 5           # closed-loop rollouts (and best-checkpoint choice) every N epochs
+rollout_every: 10          # closed-loop rollouts (and best-checkpoint choice) every N epochs, and at the last:
+                           # epochs 9 and 19 (every 5 cost 2 more checks, ~1.7 min; the best was epoch 19 in both
+                           # main-job runs, sessions 12 and 13)
 rollout_episodes: 8        # per command in each rollout check (4 x 4 were too few to pick the best epoch)
 data_in_memory: true  # the DataModule holds the decoded frames (~0.25 GB for push): no PNG decoding in the training loop
