@@ -13,6 +13,7 @@ import lightning.pytorch as pl
 import numpy as np
 import pytest
 import torch
+import torch.nn.functional as F
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 from torch.utils.data import DataLoader
@@ -575,3 +576,43 @@ def test_masked_detach_keeps_the_m_terms_out_of_e_and_gives_g_the_same_gradients
     _, e_gd_p, _ = grads(paper, "gd")
     _, e_gd_d, _ = grads(detach, "gd")
     assert e_gd_d.abs().sum() > 0 and not torch.allclose(e_gd_d, e_gd_p)
+
+
+def test_masked_gd_encoder_lets_d_masked_head_train_e_as_the_paper_and_g_not_at_all():
+    """masked_gd=encoder (beyond the paper): L_GD is the same number and reaches E exactly as in the paper's
+    step (G's weights are the same, so is the gradient into z), but G's weights hear D's full head only."""
+    torch.manual_seed(0)
+    paper = LitPolicy(model_config("tfa"), DATA_INFO).train()
+    held = LitPolicy(model_config("tfa", masked_gd="encoder"), DATA_INFO).train()
+    held.load_state_dict(paper.state_dict())
+    batch = _batch()
+
+    def grads(module, term):
+        module.zero_grad()
+        torch.manual_seed(1)
+        inp = module.inputs(batch)
+        fwd = module.visual_forward(inp)
+        vis = inp["vis"]
+        if term == "full":  # D's full head on x' alone, through a held D
+            module.discriminator.requires_grad_(False)
+            out = module.discriminator(fwd["x_prime"], "full")
+            loss = F.cross_entropy(out.object_logits, vis["object"]) + F.cross_entropy(out.colour_logits, vis["colour"])
+            module.discriminator.requires_grad_(True)
+        else:
+            loss = module.generator_losses(inp, fwd)[term]
+        loss.backward()
+        part = lambda m: torch.cat([p.grad.flatten() for p in m.parameters() if p.grad is not None])  # noqa: E731
+        return float(loss.detach()), part(module.encoder), part(module.generator)
+
+    gd_p, e_p, g_p = grads(paper, "gd")
+    gd_h, e_h, g_h = grads(held, "gd")
+    _, _, g_full = grads(paper, "full")
+    assert gd_h == pytest.approx(gd_p, rel=1e-6)
+    torch.testing.assert_close(e_h, e_p)  # E: the paper's gradient, masked head included
+    torch.testing.assert_close(g_h, g_full)  # G: the full head's only
+    assert not torch.allclose(g_p, g_full)  # the paper's: the masked head steers G too
+    # L_rec's m term still trains G (and E), and no weight of G is left held after the step
+    _, _, g_rec = grads(held, "rec")
+    assert g_rec.abs().sum() > 0 and all(p.requires_grad for p in held.generator.parameters())
+    with pytest.raises(ValueError, match="masked_gd='g'"):
+        LitPolicy(model_config("tfa", masked_gd="g"), DATA_INFO)

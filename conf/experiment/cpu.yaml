@@ -15,6 +15,7 @@ policy:
   rec_masked: 10.0        # ||m' - m||^2 inside L_rec (paper: 1): the target covers ~0.4% of a 64 x 64 frame
   masked_rec: uniform     # ||m' - m||^2 weights every pixel alike (target: lit/policy.py masked_rec_loss)
   masked_detach: false    # m' trains E too (true: G alone; conf/model/_policy_base.yaml)
+  masked_gd: both        # D's masked head in L_GD trains E and G (encoder: E alone; conf/model/_policy_base.yaml)
   # Where the named object is (docs/results/session10-where/; all beyond the paper): with 216 train
   # scenes, E fitted the train scenes' positions and missed new ones (z at home: probe R^2 -0.24).
   command_film: true      # FiLM: the command switches E's detectors on and off (models/encoder.py)

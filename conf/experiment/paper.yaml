@@ -9,6 +9,7 @@ policy:
   rec_masked: 1.0         # weight of ||m' - m||^2 inside L_rec (the paper's: 1)
   masked_rec: uniform     # ||m' - m||^2 weights every pixel alike
   masked_detach: false    # m' trains E too (true: G alone; conf/model/_policy_base.yaml)
+  masked_gd: both        # D's masked head in L_GD trains E and G (encoder: E alone; conf/model/_policy_base.yaml)
   command_film: false     # the command joins E by concatenation only
   encoder_keypoints: false  # E's heads read the flattened map only
   where_weight: 0.0       # no L_where

@@ -8,6 +8,7 @@ policy:
   rec_masked: 1.0         # weight of ||m' - m||^2 inside L_rec (the paper's: 1)
   masked_rec: uniform
   masked_detach: false
+  masked_gd: both
   command_film: false
   encoder_keypoints: false
   where_weight: 0.0

@@ -34,6 +34,10 @@ masked_rec: ${experiment.policy.masked_rec}
 # L_where, L_prior and the x' terms (lit/policy.py visual_forward). The paper: false (the masked branch trains E).
 # Policies without the masked branch (wo_tfa, vae, just_encoder) have no m': for them it changes nothing.
 masked_detach: ${experiment.policy.masked_detach}
+# experiment, beyond the paper: what D's masked head in L_GD trains: both (E and G, the paper) | encoder (E
+# alone, through a second pass of G with its weights held): G's m' then learns from L_rec's m term only, while
+# the head still asks z for the named object (lit/policy.py visual_forward). Needs the masked branch and D.
+masked_gd: ${experiment.policy.masked_gd}
 # experiment, beyond the paper: shift each training window by up to this many pixels (0: off; models/augment.py)
 augment_shift: ${experiment.policy.augment_shift}
 # experiment, beyond the paper: L_where reads E on a copy of the visual frames shifted by up to this many

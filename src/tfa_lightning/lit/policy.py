@@ -49,10 +49,11 @@ MODEL_KEYS = (
     "z_dim", "lstm_hidden", "mdn_components", "norm", "generator_command", "z_dropout", "mdn_sigma_min",
     "loss_weights", "kl_per_pixel", "optim", "epochs", "sample_actions", "res_blocks", "visual_frames", "blind",
     "command_film", "masked_rec", "augment_shift", "encoder_keypoints", "where_shift", "generator_broadcast",
-    "masked_detach",
+    "masked_detach", "masked_gd",
 )  # fmt: skip
 LOSS_WEIGHTS = ("real", "fake", "noise", "gd", "rec", "rec_masked", "prior", "motor", "fea", "where")
 MASKED_REC = ("uniform", "target")  # how ||m' - m||^2 weights its pixels (masked_rec_loss)
+MASKED_GD = ("both", "encoder")  # what D's masked head in L_GD trains: E and G (the paper) | E alone, through a held G
 DATA_INFO_KEYS = ("vocab_size", "n_objects", "n_colours", "image_size", "joint_stats")
 
 
@@ -94,6 +95,8 @@ def _check(model: dict[str, Any], data_info: dict[str, Any]) -> None:
         raise ValueError(f"model {name}: loss_weights.where > 0 reads the teacher's masks: it needs use_masks=true")
     if model["masked_rec"] not in MASKED_REC:
         raise ValueError(f"model.masked_rec={model['masked_rec']!r}: use one of {MASKED_REC}")
+    if model["masked_gd"] not in MASKED_GD:
+        raise ValueError(f"model.masked_gd={model['masked_gd']!r}: use one of {MASKED_GD}")
     if model["optim"]["scheduler"] not in ("none", "cosine"):
         raise ValueError(f"model.optim.scheduler={model['optim']['scheduler']!r}: use none or cosine")
 
@@ -111,6 +114,18 @@ def _frozen_running_stats(module: torch.nn.Module):
     finally:
         for m, momentum in zip(norms, saved):
             m.momentum = momentum
+
+
+@contextlib.contextmanager
+def _held(module: torch.nn.Module):
+    """``module``'s weights get no gradient while inside; gradients still flow through it to its inputs."""
+    saved = [(p, p.requires_grad) for p in module.parameters()]
+    module.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for p, flag in saved:
+            p.requires_grad_(flag)
 
 
 def other_command(bow: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor] | None:
@@ -164,6 +179,7 @@ class LitPolicy(pl.LightningModule):
         model.setdefault("where_shift", 0)  # and from before L_where on shifted frames
         model.setdefault("generator_broadcast", False)  # and from before G's broadcast start
         model.setdefault("masked_detach", False)  # and from before m' could be kept out of E
+        model.setdefault("masked_gd", "both")  # and from before D's masked head could skip G's weights
         _check(model, data_info)
         self.save_hyperparameters({"model": model, "data_info": data_info})
         self.automatic_optimization = False
@@ -265,6 +281,13 @@ class LitPolicy(pl.LightningModule):
                 # batch statistics are the same), so only the gradients change.
                 with _frozen_running_stats(self.generator):
                     fwd["m_prime"] = self.generator(z_vis.detach(), vis["bow"])[1]
+            if self.cfg["masked_gd"] == "encoder" and self.discriminator is not None and fwd["m_prime"] is not None \
+                    and torch.is_grad_enabled():
+                # m' again from z through G with its weights held, for D's masked head in L_GD only: that head
+                # still asks z for the named object (its gradient reaches E), but no longer steers G, whose m'
+                # then learns from L_rec's m term alone (at gd 0.1 the head's gradient on G was 48x the m term's)
+                with _frozen_running_stats(self.generator), _held(self.generator):
+                    fwd["m_judged"] = self.generator(z_vis, vis["bow"])[1]
             if self.discriminator is not None:
                 with torch.no_grad(), _frozen_running_stats(self.generator):
                     fwd["x_noise"], fwd["m_noise"] = self.generator(torch.randn_like(z_vis), vis["bow"])
@@ -342,9 +365,10 @@ class LitPolicy(pl.LightningModule):
         d, vis = self.discriminator, inp["vis"]
         use_fea = self.weights["fea"] > 0
         losses = {"gd": 0.0, **({"fea": 0.0} if use_fea else {})}
-        d.requires_grad_(False)  # gradients flow to x', m' but no D weight gradients are computed
-        try:
+        with _held(d):  # gradients flow to x', m' but no D weight gradients are computed
             for kind, real, prime in self._heads(inp, fwd, "prime"):
+                if kind == "masked" and fwd.get("m_judged") is not None:
+                    prime = fwd["m_judged"]  # masked_gd=encoder: the same m', through a held G
                 out = d(prime, kind)
                 # eq. 10, L_GD: D names the command's object s and colour c in G's X'
                 losses["gd"] = losses["gd"] + _class_loss(out, vis["object"], vis["colour"])
@@ -353,8 +377,6 @@ class LitPolicy(pl.LightningModule):
                     with torch.no_grad():
                         target = d(real, kind).features
                     losses["fea"] = losses["fea"] + F.mse_loss(out.features, target)
-        finally:
-            d.requires_grad_(True)
         return losses
 
     # ---- Lightning ----
