@@ -544,75 +544,69 @@ def test_random_shift_moves_a_windows_frames_and_masks_together_in_training_only
     assert torch.equal(module.inputs(batch)["x"], batch["frames"].flatten(0, 1))
 
 
+def _term_grads(module: LitPolicy, batch: dict[str, torch.Tensor], term: str) -> tuple[float, torch.Tensor, torch.Tensor]:
+    """One term of L_G on ``batch`` (the same draws for every module: seed 1) and its gradients on E's and G's
+    weights. ``term``: a key of generator_losses, "x" (||x' - x||^2 alone) or "full" (D's full head on x' alone)."""
+    module.zero_grad()
+    torch.manual_seed(1)
+    inp = module.inputs(batch)
+    fwd = module.visual_forward(inp)
+    vis = inp["vis"]
+    if term == "x":
+        loss = F.mse_loss(fwd["x_prime"], vis["x"])
+    elif term == "full":
+        module.discriminator.requires_grad_(False)
+        out = module.discriminator(fwd["x_prime"], "full")
+        loss = F.cross_entropy(out.object_logits, vis["object"]) + F.cross_entropy(out.colour_logits, vis["colour"])
+        module.discriminator.requires_grad_(True)
+    else:
+        loss = module.generator_losses(inp, fwd)[term]
+    loss.backward()
+    part = lambda m: torch.cat([p.grad.flatten() for p in m.parameters() if p.grad is not None])  # noqa: E731
+    return float(loss.detach()), part(module.encoder), part(module.generator)
+
+
+def _paper_and(**overrides) -> tuple[LitPolicy, LitPolicy]:
+    """TFA as the paper trains it and a twin with ``overrides``, with the same weights, in training mode."""
+    torch.manual_seed(0)
+    paper = LitPolicy(model_config("tfa"), DATA_INFO).train()
+    other = LitPolicy(model_config("tfa", **overrides), DATA_INFO).train()
+    other.load_state_dict(paper.state_dict())
+    return paper, other
+
+
 def test_masked_detach_keeps_the_m_terms_out_of_e_and_gives_g_the_same_gradients():
     """masked_detach (beyond the paper): the losses are the same numbers, G's gradients are the same, and E's
     gradient from L_rec is only the x' term's, while by default the m term reaches E too."""
-    torch.manual_seed(0)
-    paper = LitPolicy(model_config("tfa"), DATA_INFO).train()
-    detach = LitPolicy(model_config("tfa", masked_detach=True), DATA_INFO).train()
-    detach.load_state_dict(paper.state_dict())
+    paper, detach = _paper_and(masked_detach=True)
     batch = _batch()
-
-    def grads(module, term):
-        module.zero_grad()
-        torch.manual_seed(1)
-        inp = module.inputs(batch)
-        fwd = module.visual_forward(inp)
-        losses = module.generator_losses(inp, fwd)
-        loss = {"rec": losses["rec"], "gd": losses["gd"],
-                "x": torch.nn.functional.mse_loss(fwd["x_prime"], inp["vis"]["x"])}[term]
-        loss.backward()
-        part = lambda m: torch.cat([p.grad.flatten() for p in m.parameters() if p.grad is not None])  # noqa: E731
-        return float(loss.detach()), part(module.encoder), part(module.generator)
-
-    rec_p, e_p, g_p = grads(paper, "rec")
-    rec_d, e_d, g_d = grads(detach, "rec")
-    _, e_x, _ = grads(detach, "x")
+    rec_p, e_p, g_p = _term_grads(paper, batch, "rec")
+    rec_d, e_d, g_d = _term_grads(detach, batch, "rec")
+    _, e_x, _ = _term_grads(detach, batch, "x")
     assert rec_d == pytest.approx(rec_p, rel=1e-6)
     torch.testing.assert_close(g_d, g_p)
     torch.testing.assert_close(e_d, e_x)  # E hears only ||x' - x||^2
     assert not torch.allclose(e_p, e_x)  # the paper's: the m term reaches E too
     # L_GD: D's full head still reaches E through x', the masked head does not
-    _, e_gd_p, _ = grads(paper, "gd")
-    _, e_gd_d, _ = grads(detach, "gd")
+    _, e_gd_p, _ = _term_grads(paper, batch, "gd")
+    _, e_gd_d, _ = _term_grads(detach, batch, "gd")
     assert e_gd_d.abs().sum() > 0 and not torch.allclose(e_gd_d, e_gd_p)
 
 
 def test_masked_gd_encoder_lets_d_masked_head_train_e_as_the_paper_and_g_not_at_all():
     """masked_gd=encoder (beyond the paper): L_GD is the same number and reaches E exactly as in the paper's
     step (G's weights are the same, so is the gradient into z), but G's weights hear D's full head only."""
-    torch.manual_seed(0)
-    paper = LitPolicy(model_config("tfa"), DATA_INFO).train()
-    held = LitPolicy(model_config("tfa", masked_gd="encoder"), DATA_INFO).train()
-    held.load_state_dict(paper.state_dict())
+    paper, held = _paper_and(masked_gd="encoder")
     batch = _batch()
-
-    def grads(module, term):
-        module.zero_grad()
-        torch.manual_seed(1)
-        inp = module.inputs(batch)
-        fwd = module.visual_forward(inp)
-        vis = inp["vis"]
-        if term == "full":  # D's full head on x' alone, through a held D
-            module.discriminator.requires_grad_(False)
-            out = module.discriminator(fwd["x_prime"], "full")
-            loss = F.cross_entropy(out.object_logits, vis["object"]) + F.cross_entropy(out.colour_logits, vis["colour"])
-            module.discriminator.requires_grad_(True)
-        else:
-            loss = module.generator_losses(inp, fwd)[term]
-        loss.backward()
-        part = lambda m: torch.cat([p.grad.flatten() for p in m.parameters() if p.grad is not None])  # noqa: E731
-        return float(loss.detach()), part(module.encoder), part(module.generator)
-
-    gd_p, e_p, g_p = grads(paper, "gd")
-    gd_h, e_h, g_h = grads(held, "gd")
-    _, _, g_full = grads(paper, "full")
+    gd_p, e_p, g_p = _term_grads(paper, batch, "gd")
+    gd_h, e_h, g_h = _term_grads(held, batch, "gd")
+    _, _, g_full = _term_grads(paper, batch, "full")
     assert gd_h == pytest.approx(gd_p, rel=1e-6)
     torch.testing.assert_close(e_h, e_p)  # E: the paper's gradient, masked head included
     torch.testing.assert_close(g_h, g_full)  # G: the full head's only
     assert not torch.allclose(g_p, g_full)  # the paper's: the masked head steers G too
     # L_rec's m term still trains G (and E), and no weight of G is left held after the step
-    _, _, g_rec = grads(held, "rec")
+    _, _, g_rec = _term_grads(held, batch, "rec")
     assert g_rec.abs().sum() > 0 and all(p.requires_grad for p in held.generator.parameters())
     with pytest.raises(ValueError, match="masked_gd='g'"):
         LitPolicy(model_config("tfa", masked_gd="g"), DATA_INFO)
