@@ -42,7 +42,8 @@ def terms(policy, inp: dict, fwd: dict) -> dict[str, torch.Tensor]:
         d.requires_grad_(False)
         out["gd x"] = w["gd"] * _class_loss(d(fwd["x_prime"], "full"), vis["object"], vis["colour"])
         if policy.cfg["use_masks"]:
-            out["gd m"] = w["gd"] * _class_loss(d(fwd["m_prime"], "masked"), vis["object"], vis["colour"])
+            judged = fwd["m_judged"] if fwd.get("m_judged") is not None else fwd["m_prime"]  # masked_gd=encoder
+            out["gd m"] = w["gd"] * _class_loss(d(judged, "masked"), vis["object"], vis["colour"])
     return out
 
 
