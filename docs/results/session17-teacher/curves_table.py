@@ -35,6 +35,8 @@ ALL_RUNS = [
      "session 8, commit 52240b3: python train.py model=teacher task=all"),
     (HERE / "metrics_all_bs16.csv", "**batch 16 (the new default)**",
      "python collect.py task=all && python train.py model=teacher task=all name=all-bs16"),
+    (HERE / "metrics_all_bs8.csv", "batch 8 (1 thread, beside the test suite)",
+     "python train.py model=teacher task=all model.batch_size=8 name=all-bs8"),
 ]
 print("\ntask=all, last epoch:\n")
 print("| variant | epoch | " + " | ".join(c.replace("_", " ") for c in ALL) + " | **min** | mean | look-alike |")
