@@ -397,3 +397,32 @@ def test_validation_figure_shows_every_command_round_robin():
     module._keep_examples(batch)
     shown = [int(e["command"]) for e in module._shown()]
     assert len(shown) == 8 and shown == [6, 7, 8, 9, 6, 8, 6, 6]
+
+
+def test_epoch_table_reads_what_a_teacher_run_logged_and_refuses_other_files(trained, tmp_path):
+    """The ablation tables of docs/results/ are made from runs' metrics.csv by ``report.attention --curves``:
+    the row of the fit's validation holds the figures the run logged, and a file that is not a teacher
+    run's log is refused by name."""
+    from tfa_lightning.report.attention import epochs_markdown, logged_epochs, main
+
+    _, _, after, _, work = trained
+    (metrics,) = work.glob("csv/version_*/metrics.csv")
+    rows = logged_epochs(metrics)
+    fit = rows[1]  # before fit (epoch 0), the fit's one validation (epoch 15), the run on train frames (16)
+    assert [r["epoch"] for r in rows] == [0, 15, 16] and fit["steps"] > rows[0]["steps"]
+    assert fit["min"] == pytest.approx(after["val/attention_on_target_min"])
+    assert fit["word_retrieval"] == pytest.approx(after["val/word_retrieval"])
+    assert fit["per_command"] == pytest.approx({c.name: after[f"val/attention_on_target/{c.name}"]
+                                                for c in commands_for_task("push")})
+    table = epochs_markdown({"run": metrics, "again": metrics}, last=True).splitlines()
+    assert len(table) == 4 and table[0].startswith("| run | epoch | steps | push black and white qr box |")
+    assert table[2].startswith("| run | 16 |") and f"**{rows[-1]['min']:.3f}**" in table[2]
+    main(["--curves", str(metrics), str(metrics), "--names", "a", "b"])
+    with pytest.raises(SystemExit):
+        main(["--curves", str(metrics), "--names", "a", "b"])
+    policy_log = tmp_path / "metrics.csv"  # a policy run's log: no teacher figures in it
+    policy_log.write_text("epoch,step,val/loss\n0,9,1.5\n")
+    with pytest.raises(ValueError, match=f"{policy_log}.*no validation rows with val/attention_on_target"):
+        logged_epochs(policy_log)
+    with pytest.raises(FileNotFoundError, match="missing.csv: no such file"):
+        logged_epochs(tmp_path / "missing.csv")

@@ -2,11 +2,11 @@
 the push screen epoch by epoch (data/push_cpu, every 3rd frame), then task=all's last epoch beside session 8's
 (data/all_cpu, every 5th frame).
 python docs/results/session17-teacher/curves_table.py > docs/results/session17-teacher/curves_table.md"""
-import csv
 from pathlib import Path
 
+from tfa_lightning.report.attention import epochs_markdown
+
 HERE = Path(__file__).parent
-PUSH = ["push_black_and_white_qr_box", "push_blue_box", "push_red_bowl", "push_white_plate"]
 RUNS = [  # (metrics.csv, variant, the command that made it; all at 1 torch thread, three side by side)
     ("metrics_push_base.csv", "batch 32, lr 1e-3 (the default until session 17)",
      "python train.py model=teacher task=push model.batch_size=32 name=tA-base"),
@@ -16,20 +16,11 @@ RUNS = [  # (metrics.csv, variant, the command that made it; all at 1 torch thre
      "python train.py model=teacher task=push name=tC-bs16"),
 ]
 
-print("| variant | epoch | steps | " + " | ".join(c[5:].replace("_", " ") for c in PUSH)
-      + " | **min** | mean | look-alike |")
-print("|---|---|---|" + "---|" * (len(PUSH) + 3))
-for name, label, _ in RUNS:
-    for r in (r for r in csv.DictReader(open(HERE / name)) if r.get("val/attention_on_target_min")):
-        cells = " | ".join(f"{float(r[f'val/attention_on_target/{c}']):.3f}" for c in PUSH)
-        print(f"| {label} | {r['epoch']} | {int(r['step']) + 1} | {cells} | **{float(r['val/attention_on_target_min']):.3f}**"
-              f" | {float(r['val/attention_on_target']):.3f} | {float(r['val/attention_on_lookalike']):.3f} |")
+print(epochs_markdown({label: HERE / name for name, label, _ in RUNS}), end="")
 print("\nEach row:\n")
 for name, _, command in RUNS:
     print(f"- {name}: `{command}`")
 
-ALL = ["pick_black_dumbbell", "pick_blue_ring", "pick_red_bowl", "pick_red_bubbles", "pick_white_plate",
-       "pick_white_towel"] + PUSH
 ALL_RUNS = [
     (HERE.parent / "session8-teacher-all" / "metrics_all_teacher_s8.csv", "batch 32 (session 8: its data and machine)",
      "session 8, commit 52240b3: python train.py model=teacher task=all"),
@@ -39,13 +30,7 @@ ALL_RUNS = [
      "python train.py model=teacher task=all model.batch_size=8 name=all-bs8"),
 ]
 print("\ntask=all, last epoch:\n")
-print("| variant | epoch | " + " | ".join(c.replace("_", " ") for c in ALL) + " | **min** | mean | look-alike |")
-print("|---|---|" + "---|" * (len(ALL) + 3))
-for path, label, _ in ALL_RUNS:
-    r = [r for r in csv.DictReader(open(path)) if r.get("val/attention_on_target_min")][-1]
-    print(f"| {label} | {r['epoch']} | " + " | ".join(f"{float(r[f'val/attention_on_target/{c}']):.3f}" for c in ALL)
-          + f" | **{float(r['val/attention_on_target_min']):.3f}** | {float(r['val/attention_on_target']):.3f}"
-          f" | {float(r['val/attention_on_lookalike']):.3f} |")
+print(epochs_markdown({label: path for path, label, _ in ALL_RUNS}, last=True), end="")
 print("\nEach row:\n")
 for path, _, command in ALL_RUNS:
     print(f"- {path.name}: `{command}`")

@@ -1,7 +1,8 @@
 """The teacher's attention per command, from a checkpoint and a dataset's validation frames:
 ``python -m tfa_lightning.report.attention CKPT DATA`` (the metrics: ``models.attention_metrics``).
 Issue 10's figures: on target, on a same-colour look-alike, on the teacher's regions (p) and on the
-mask the policy sees; the minimum over commands beside the mean."""
+mask the policy sees; the minimum over commands beside the mean. ``--curves RUN/csv/metrics.csv...``
+prints what teacher runs logged epoch by epoch (the ablation tables of docs/results/)."""
 
 from __future__ import annotations
 
@@ -116,6 +117,54 @@ def ablation_markdown(results: dict[str, dict[str, dict[str, float]]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def logged_epochs(metrics_csv: str | Path) -> list[dict]:
+    """The validation rows a teacher run logged (``outputs/RUN/csv/metrics.csv``, Lightning's CSV logger):
+    per epoch, p on each command's target and the run's minimum, mean, look-alike share and word retrieval
+    (None where that run did not log it)."""
+    import csv
+
+    path = Path(metrics_csv)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such file; give a teacher run's csv/metrics.csv")
+    rows = [r for r in csv.DictReader(path.open()) if r.get("val/attention_on_target")]
+    if not rows:
+        raise ValueError(f"{path} has no validation rows with val/attention_on_target: is it a teacher run's "
+                         "csv/metrics.csv, and did the run finish an epoch?")
+    head = "val/attention_on_target/"
+
+    def value(r, key):
+        return float(r[key]) if r.get(key) else None
+
+    return [{"epoch": int(r["epoch"]), "steps": int(r["step"]) + 1,
+             "per_command": {k[len(head):]: float(v) for k, v in r.items() if k.startswith(head) and v},
+             **{name: value(r, f"val/{key}") for name, key in (("min", "attention_on_target_min"),
+                                                               ("mean", "attention_on_target"),
+                                                               ("lookalike", "attention_on_lookalike"),
+                                                               ("word_retrieval", "word_retrieval"))}}
+            for r in rows]
+
+
+def epochs_markdown(runs: dict[str, str | Path], last: bool = False) -> str:
+    """One row per validation epoch of each teacher run (``last``: its final epoch only), from the runs'
+    metrics.csv: p on each command's target (the commands any run logged), the minimum over commands, the
+    mean, the look-alike share and word retrieval; "-" where a run did not log a value."""
+    epochs = {label: logged_epochs(path) for label, path in runs.items()}
+    commands = sorted({c for rows in epochs.values() for r in rows for c in r["per_command"]})
+    heads = [c.replace("_", " ") for c in commands]
+    lines = ["| run | epoch | steps | " + " | ".join(heads) + " | **min** | mean | look-alike | word retrieval |",
+             "|---|---|---|" + "---|" * (len(heads) + 4)]
+
+    def f(v):
+        return "-" if v is None else f"{v:.3f}"
+
+    for label, rows in epochs.items():
+        for r in rows[-1:] if last else rows:
+            lines.append(f"| {label} | {r['epoch']} | {r['steps']} | "
+                         + " | ".join(f(r["per_command"].get(c)) for c in commands)
+                         + f" | **{f(r['min'])}** | {f(r['mean'])} | {f(r['lookalike'])} | {f(r['word_retrieval'])} |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> None:
     import argparse
     import json
@@ -130,7 +179,16 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--probe", metavar="COMMAND", help="also draw where the (first) teacher looks for this command "
                                                           "(e.g. push_white_plate): frames, p, detector maps, target")
     parser.add_argument("--out", default="teacher_probe.png", help="the --probe figure (PNG)")
+    parser.add_argument("--curves", action="store_true", help="the paths are teacher runs' csv/metrics.csv files: "
+                                                              "print what they logged, one row per epoch")
+    parser.add_argument("--last", action="store_true", help="with --curves: each run's last epoch only")
     args = parser.parse_args(argv)
+    if args.curves:
+        names = args.names or [Path(p).resolve().parent.parent.name for p in args.paths]
+        if len(names) != len(args.paths):
+            parser.error(f"--names gives {len(names)} names for {len(args.paths)} metrics files")
+        print(epochs_markdown(dict(zip(names, args.paths)), last=args.last), end="")
+        return
     if len(args.paths) < 2:
         parser.error("give at least one teacher checkpoint and then the dataset")
     *ckpts, data = args.paths
