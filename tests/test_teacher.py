@@ -426,3 +426,20 @@ def test_epoch_table_reads_what_a_teacher_run_logged_and_refuses_other_files(tra
         logged_epochs(policy_log)
     with pytest.raises(FileNotFoundError, match="missing.csv: no such file"):
         logged_epochs(tmp_path / "missing.csv")
+
+
+def test_cosine_schedule_takes_the_teacher_lr_to_zero_over_the_run_and_bad_names_are_refused(push_dataset_4):
+    """model.scheduler=cosine: Lightning steps the schedule each epoch, so the last epoch trains at a small lr."""
+    dm = EpisodeDataModule(push_dataset_4, mode="frames", batch_size=16, subsample=4)
+    dm.setup()
+    lrs = {}
+    for name in ("none", "cosine"):
+        module = LitTeacher({**MODEL, "scheduler": name}, dm.data_info)
+        trainer = L.Trainer(max_epochs=3, accelerator="cpu", logger=False, enable_checkpointing=False,
+                            enable_progress_bar=False, enable_model_summary=False, limit_train_batches=2,
+                            limit_val_batches=0, num_sanity_val_steps=0)
+        trainer.fit(module, datamodule=dm)
+        lrs[name] = trainer.optimizers[0].param_groups[0]["lr"]
+    assert lrs["none"] == MODEL["lr"] and lrs["cosine"] == pytest.approx(0.0, abs=1e-12)
+    with pytest.raises(ValueError, match="model.scheduler='step'.*use none or cosine"):
+        LitTeacher({**MODEL, "scheduler": "step"}, dm.data_info)

@@ -35,6 +35,8 @@ follow_weight: 0.0       # the attention follows the detector: KL to the regions
 follow_temperature: 1.0
 lr: 1.0e-3
 weight_decay: 0.0
+scheduler: none          # none: a constant lr (sessions 1-18); cosine: decay to 0 over the epochs, so the last
+                         # epoch settles (at a constant lr the per-command figures jump between epochs)
 batch_size: 16           # 32 until session 17: twice the steps for about the same epoch time (1.04x at 1 thread, about
                          # 1.1x at 2); the white plate, push's slow command, went 0.03 / 0.09 / 0.24 to 0.11 / 0.59 /
                          # 0.81 at epochs 1-3 (docs/results/session17-teacher/)

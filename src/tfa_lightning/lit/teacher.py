@@ -71,6 +71,8 @@ class LitTeacher(L.LightningModule):
         if vocab_size != len(VOCAB):
             raise ValueError(f"data_info.vocab_size={vocab_size} but the vocabulary has {len(VOCAB)} words; "
                              "the dataset was made with another vocabulary: collect it again")
+        if model.get("scheduler", "none") not in ("none", "cosine"):
+            raise ValueError(f"model.scheduler={model['scheduler']!r} (conf/model/teacher.yaml): use none or cosine")
         self.net = build_teacher(model, vocab_size, pretrained=pretrained)
         self.mask_options: dict[str, Any] = dict(model.get("mask") or {})
         self._sums: dict[str, list[float]] = {}  # metric -> [sum, count] over the validation epoch
@@ -236,10 +238,13 @@ class LitTeacher(L.LightningModule):
                 logger.log_image(key="val/attention_examples", images=[str(path)], step=self.global_step)
         return path
 
-    def configure_optimizers(self) -> torch.optim.Optimizer:
+    def configure_optimizers(self):
         m = self.hparams["model"]
         params = [p for p in self.parameters() if p.requires_grad]
-        return torch.optim.Adam(params, lr=float(m.get("lr", 1e-3)), weight_decay=float(m.get("weight_decay", 0.0)))
+        opt = torch.optim.Adam(params, lr=float(m.get("lr", 1e-3)), weight_decay=float(m.get("weight_decay", 0.0)))
+        if m.get("scheduler", "none") == "cosine":  # to 0 over the run's epochs: the last epoch settles
+            return [opt], [torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(1, int(self.trainer.max_epochs)))]
+        return opt
 
 
 def load_teacher(path: str | Path, map_location: str | torch.device = "cpu",
