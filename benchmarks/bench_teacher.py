@@ -2,6 +2,7 @@
 
     python benchmarks/bench_teacher.py              # the measurement (scale=cpu, conf/model/teacher.yaml)
     python benchmarks/bench_teacher.py --quick      # smoke run (scale=tiny)
+    python benchmarks/bench_teacher.py --task all --vs region_context=4   # also: a variant's step / the default's
 
 On a small push dataset collected with ``collect_dataset`` (the scale's frames). Like
 with like: the loader is the frames DataModule as train.py builds it for the teacher
@@ -15,7 +16,9 @@ bare ``mask`` forward (the same checkpoint, loaded the same way) on the same fra
 per-episode chunks. Each
 round measures the four sides, the order reversed every other round; the ratios (step /
 load: how many times faster the loader is; build / forward: the cost around the network)
-are taken per round; medians with min/max and IQR are reported. Last line: JSON.
+are taken per round; medians with min/max and IQR are reported. ``--vs KEY=VALUE...`` adds a fifth
+side: the step of a teacher whose config differs in those keys, on the same batches with its own
+optimizer, and the ratio variant step / default step. Last line: JSON.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import yaml
 from _bench import finish, machine, paired_rounds, ratio_line, spread
 from bench_train_step import train_config
 
@@ -52,6 +56,9 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=None, help="paired rounds (default 4; 2 with --quick)")
     ap.add_argument("--threads", type=int, default=None, help="torch threads (default: the config's; 1 with --quick)")
     ap.add_argument("--quick", action="store_true", help="smoke run: scale=tiny, 1 episode per command, 2 rounds")
+    ap.add_argument("--task", default="push", help="the data collected: push, pick or all (default push)")
+    ap.add_argument("--vs", nargs="+", default=[], metavar="KEY=VALUE",
+                    help="also time a teacher with these conf/model/teacher.yaml keys changed, e.g. region_context=4")
     args = ap.parse_args()
     q = args.quick
     scale = args.scale or ("tiny" if q else "cpu")
@@ -62,31 +69,42 @@ def main() -> None:
         cfg = train_config([f"scale={scale}"], tmp)
         torch.set_num_threads(args.threads or (1 if q else int(cfg.torch_threads)))
         model = plain(cfg.teacher)
+        variant = dict(model)
+        for item in args.vs:
+            key, sep, value = item.partition("=")
+            if not sep or key not in model:
+                ap.error(f"--vs {item}: give KEY=VALUE with KEY one of conf/model/teacher.yaml's: {sorted(model)}")
+            variant[key] = yaml.safe_load(value)
         root = Path(tmp) / "push"
-        collect_dataset(root, "push", n, 0, 2, plain(cfg.sim), progress=False)
+        collect_dataset(root, args.task, n, 0, 2, plain(cfg.sim), progress=False)
         dm = EpisodeDataModule(root, mode="frames", batch_size=int(model["batch_size"]),
                                subsample=int(model["frame_subsample"]), num_workers=int(cfg.data.num_workers),
                                in_memory=bool(cfg.data.in_memory))
         dm.setup("fit")
-        teacher = LitTeacher(model, dm.data_info)
-        teacher.log = lambda *a, **k: None  # no Trainer here: the step's logging is a no-op
-        opt = teacher.configure_optimizers()
-        opt = opt[0][0] if isinstance(opt, tuple) else opt
+
+        def build(cfg_model: dict) -> tuple[LitTeacher, torch.optim.Optimizer]:
+            torch.manual_seed(0)
+            net = LitTeacher({**cfg_model, "scheduler": "none"}, dm.data_info)  # no Trainer: no schedule
+            net.log = lambda *a, **k: None  # no Trainer here: the step's logging is a no-op
+            return net, net.configure_optimizers()
+
+        teacher, opt = build(model)
+        other, other_opt = build(variant) if args.vs else (None, None)
         loader = dm.train_dataloader()
         batches = [b for _, b in zip(range(steps), iter(loader))]
         bs = len(batches[0]["frame"])
 
-        def step(b: dict) -> None:
-            loss = teacher.training_step(b, 0)
-            opt.zero_grad()
+        def step(b: dict, net: LitTeacher = teacher, optimizer: torch.optim.Optimizer = opt) -> None:
+            loss = net.training_step(b, 0)
+            optimizer.zero_grad()
             loss.backward()
-            opt.step()
+            optimizer.step()
 
-        def time_steps() -> dict:
-            teacher.train()
+        def time_steps(net: LitTeacher = teacher, optimizer: torch.optim.Optimizer = opt) -> dict:
+            net.train()
             t = time.perf_counter()
             for b in batches:
-                step(b)
+                step(b, net, optimizer)
             return {"per_batch": (time.perf_counter() - t) / len(batches)}
 
         def time_load() -> dict:
@@ -122,6 +140,9 @@ def main() -> None:
 
         step(batches[0])  # warm-up
         sides = {"step": time_steps, "load": time_load, "build": time_build, "forward": time_forward}
+        if other is not None:
+            step(batches[0], other, other_opt)
+            sides["step_vs"] = lambda: time_steps(other, other_opt)
         runs, orders = paired_rounds(sides, rounds, lambda r, name, v: f"{name:7s}: " + (
             f"{1e3 * v['per_batch']:8.1f} ms per batch of {bs}" if "per_batch" in v else f"{v['seconds']:6.2f} s"))
     frames = sum(lengths)
@@ -135,6 +156,10 @@ def main() -> None:
           f"bare forward {med['forward']:.2f} s (medians of rounds)")
     print(ratio_line("step / load (the loader's head room)", loader_x, "> 1"))
     print(ratio_line("mask-cache build / bare forward", build_x))
+    vs_x = None
+    if args.vs:
+        vs_x = spread([v["per_batch"] / s["per_batch"] for v, s in zip(runs["step_vs"], runs["step"])])
+        print(ratio_line(f"step with {' '.join(args.vs)} / default step", vs_x))
     finish({
         "benchmark": "teacher", "quick": q, "scale": scale, "image_size": size, "batch_size": bs, "grid": model["grid"],
         "threads": torch.get_num_threads(), "steps": steps, "rounds": rounds, "order": orders, "episodes": len(lengths),
@@ -143,6 +168,8 @@ def main() -> None:
         "forward_s": round(med["forward"], 3),
         "ratio": {"what": "teacher step / loading its batch", **loader_x},
         "ratio_build": {"what": "mask-cache build / bare teacher forward", **build_x},
+        "task": args.task, **({"ratio_vs": {"what": f"step with {' '.join(args.vs)} / default step", **vs_x}}
+                              if vs_x else {}),
         "target": {"min": 1.0}, "meets_target": loader_x["median"] > 1.0,
     }, before, started)  # fmt: skip
 

@@ -69,6 +69,18 @@ def test_memory_format_sides_give_the_same_losses_and_a_ratio():
     assert r["order"] == [["default", "channels_last"], ["channels_last", "default"]] and len(r["ratio"]["per_round"]) == 2
 
 
+@pytest.mark.slow
+def test_teacher_bench_times_a_variant_on_the_same_batches_and_refuses_unknown_keys():
+    """bench_teacher.py --vs: a fifth side, the step of a teacher with other keys, and its ratio to the default's."""
+    r = _run("bench_teacher.py", "--vs", "region_context=4")
+    assert r["ratio_vs"]["what"] == "step with region_context=4 / default step"
+    assert len(r["ratio_vs"]["per_round"]) == 2 and r["ratio_vs"]["median"] > 0
+    assert all("step_vs" in order for order in r["order"])
+    bad = subprocess.run([sys.executable, str(BENCH / "bench_teacher.py"), "--quick", "--vs", "region_contxt=4"],
+                         capture_output=True, text=True, timeout=600)
+    assert bad.returncode == 2 and "--vs region_contxt=4" in bad.stderr and "region_context" in bad.stderr
+
+
 @pytest.mark.parametrize("work", ["teacher", "policy"])
 def test_malloc_probe_runs_both_sides(push_dataset, work):
     """probe_malloc.py: the teacher's step on real frames (or a fresh policy's D and G step) under glibc's
