@@ -4,7 +4,7 @@
     python benchmarks/bench_teacher.py --quick      # smoke run (scale=tiny)
     python benchmarks/bench_teacher.py --task all --vs region_context=4   # also: a variant's step / the default's
 
-On a small push dataset collected with ``collect_dataset`` (the scale's frames). Like
+On a small dataset of ``--task`` (push by default) collected with ``collect_dataset`` (the scale's frames). Like
 with like: the loader is the frames DataModule as train.py builds it for the teacher
 (the teacher's batch size and frame subsample, conf/data's workers and in_memory); a step
 is LitTeacher's own ``training_step`` (words, absent queries, entropy) with its optimizer,
@@ -75,7 +75,7 @@ def main() -> None:
             if not sep or key not in model:
                 ap.error(f"--vs {item}: give KEY=VALUE with KEY one of conf/model/teacher.yaml's: {sorted(model)}")
             variant[key] = yaml.safe_load(value)
-        root = Path(tmp) / "push"
+        root = Path(tmp) / args.task
         collect_dataset(root, args.task, n, 0, 2, plain(cfg.sim), progress=False)
         dm = EpisodeDataModule(root, mode="frames", batch_size=int(model["batch_size"]),
                                subsample=int(model["frame_subsample"]), num_workers=int(cfg.data.num_workers),

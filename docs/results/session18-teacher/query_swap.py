@@ -24,9 +24,10 @@ with torch.no_grad():
             keep = b["command"] == index[frames]
             if not keep.any():
                 continue
+            phi, grid = teacher.net.backbone(b["frame"][keep])  # the regions once, asked with every query
             for query in names:
                 tokens = torch.from_numpy(COMMANDS[index[query]].tokens())[None].expand(int(keep.sum()), -1)
-                out = teacher.net(b["frame"][keep], tokens)
+                out = teacher.net.attend(phi, grid, tokens)
                 v = attention_on_target(out.p, out.grid, b["target_mask"][keep])
                 on[frames, query] += v[~v.isnan()].tolist()
 print("| frames of | asked with | p on the target | frames |\n|---|---|---|---|")

@@ -33,8 +33,8 @@ p_rows: dict[str, list] = {}
 det: dict[tuple[str, str], list] = {}
 with torch.no_grad():
     for b in dm.val_dataloader():
-        out = teacher.net(b["frame"], b["tokens"])
-        phi, grid = teacher.net.backbone(b["frame"])
+        phi, grid = teacher.net.backbone(b["frame"])  # once: the attention and the detector read the same regions
+        out = teacher.net.attend(phi, grid, b["tokens"])
         said = torch.sigmoid((teacher.net.detector or teacher.net.tau)(phi))  # [B, k, |V|]
         for i in range(len(b["frame"])):
             cmd = COMMANDS[int(b["command"][i])]

@@ -126,7 +126,8 @@ def logged_epochs(metrics_csv: str | Path) -> list[dict]:
     path = Path(metrics_csv)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such file; give a teacher run's csv/metrics.csv")
-    rows = [r for r in csv.DictReader(path.open()) if r.get("val/attention_on_target")]
+    with path.open(newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r.get("val/attention_on_target")]
     if not rows:
         raise ValueError(f"{path} has no validation rows with val/attention_on_target: is it a teacher run's "
                          "csv/metrics.csv, and did the run finish an epoch?")
