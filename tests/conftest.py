@@ -63,3 +63,10 @@ def push_dataset_4(data_root) -> Path:
 def pick_dataset(data_root) -> Path:
     """2 expert demonstrations of each of the six pick commands at 32 x 32 (one per command in each split)."""
     return _collect(data_root, "pick")
+
+
+@pytest.fixture(scope="session")
+def all_dataset(data_root) -> Path:
+    """2 expert demonstrations of each of the ten commands at 32 x 32 (task=all): the only task whose
+    commands name one object twice (pick and push the red bowl, the white plate)."""
+    return _collect(data_root, "all")

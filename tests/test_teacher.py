@@ -443,3 +443,88 @@ def test_cosine_schedule_takes_the_teacher_lr_to_zero_over_the_run_and_bad_names
     assert lrs["none"] == MODEL["lr"] and lrs["cosine"] == pytest.approx(0.0, abs=1e-12)
     with pytest.raises(ValueError, match="model.scheduler='step'.*use none or cosine"):
         LitTeacher({**MODEL, "scheduler": "step"}, dm.data_info)
+
+
+def _groups_by_object(neg_tokens: torch.Tensor) -> list[list[int]]:
+    """Query indices grouped by the (colour, object) their sentence names, read back from the tokens."""
+    named: dict[tuple[str, str], list[int]] = {}
+    for q, row in enumerate(neg_tokens.tolist()):
+        c = parse_command(" ".join(VOCAB[t - 1] for t in row if t))
+        named.setdefault((c.colour, c.object), []).append(q)
+    return list(named.values())
+
+
+def _steps(module: LitTeacher, batch: dict, steps: int) -> LitTeacher:
+    """``steps`` Adam steps of the module's training loss on one batch."""
+    module.log = lambda *a, **kw: None
+    opt = torch.optim.Adam(module.parameters(), lr=3e-3)
+    for _ in range(steps):
+        opt.zero_grad()
+        module.training_step(batch, 0).backward()
+        opt.step()
+    return module
+
+
+def test_agreement_term_is_the_kl_it_says_and_zero_where_no_two_commands_name_one_object(all_dataset, push_dataset):
+    """agree_weight: for every present query that shares its object with another present query (task=all:
+    pick / push the red bowl and the white plate), KL(group mean || its map), the mean stopped from gradient."""
+    torch.manual_seed(0)
+    dm = EpisodeDataModule(all_dataset, mode="frames", batch_size=16, subsample=2)
+    dm.setup()
+    batch = next(iter(dm.train_dataloader()))
+    groups = [g for g in _groups_by_object(batch["neg_tokens"][0]) if len(g) > 1]
+    assert len(groups) == 2  # the red bowl and the white plate
+    torch.manual_seed(0)
+    module = _steps(LitTeacher({**MODEL, "present_weight": 1.0}, dm.data_info), batch, 25)  # maps that differ:
+    module.hparams["model"]["agree_weight"] = 0.5  # at the near-uniform start every KL is ~0
+    logged: dict[str, float] = {}
+    module.eval().log = lambda name, value, **kw: logged.__setitem__(name, float(value))
+    with torch.no_grad():
+        loss = float(module.training_step(batch, 0))
+        maps = [module.net(batch["frame"], batch["neg_tokens"][:, q]).p for q in range(batch["neg_tokens"].shape[1])]
+    here = batch["pos_weight"][..., 0]
+    total, count = 0.0, 0
+    for b in range(len(batch["frame"])):
+        for g in groups:
+            present = [q for q in g if here[b, q] > 0]
+            if len(present) < 2:
+                continue
+            mean = torch.stack([maps[q][b] for q in present]).mean(0)
+            for q in present:
+                total += float((mean * (mean.log() - maps[q][b].log())).sum())
+                count += 1
+    assert count > 0 and total / count > 1e-3  # some frame holds both commands' object; their maps differ
+    assert logged["train/loss_agree"] == pytest.approx(total / count, rel=1e-4)
+    rest = logged["train/loss_words"] + logged["train/loss_present"]
+    assert loss == pytest.approx(rest + 0.5 * total / count, rel=1e-5)
+
+    dm = EpisodeDataModule(push_dataset, mode="frames", batch_size=8, subsample=1)
+    dm.setup()
+    module = LitTeacher({**MODEL, "present_weight": 1.0, "agree_weight": 0.5}, dm.data_info).eval()
+    module.log = lambda name, value, **kw: logged.__setitem__(name, float(value))
+    with torch.no_grad():
+        module.training_step(next(iter(dm.train_dataloader())), 0)
+    assert logged["train/loss_agree"] == 0.0  # push's four commands name four objects
+
+
+def test_agreement_term_brings_the_pick_and_push_queries_of_one_object_together(all_dataset):
+    """Trained on real task=all frames from the same start, with the term the maps of "pick up the white
+    plate" and "push the white plate ..." on the same frames end closer than without it."""
+    dm = EpisodeDataModule(all_dataset, mode="frames", batch_size=16, subsample=2)
+    dm.setup()
+    batch = next(iter(dm.train_dataloader()))
+    groups = [g for g in _groups_by_object(batch["neg_tokens"][0]) if len(g) > 1]
+    here = batch["pos_weight"][..., 0]
+
+    def disagreement(weight: float) -> float:
+        torch.manual_seed(0)
+        module = _steps(LitTeacher({**MODEL, "present_weight": 1.0, "agree_weight": weight}, dm.data_info), batch, 25)
+        with torch.no_grad():
+            maps = [module.eval().net(batch["frame"], batch["neg_tokens"][:, q]).p for q in range(here.shape[1])]
+        gaps = [float((maps[i][b] - maps[j][b]).abs().sum()) for i, j in groups for b in range(len(here))
+                if here[b, i] > 0 and here[b, j] > 0]
+        assert gaps
+        return sum(gaps) / len(gaps)
+
+    off, on = disagreement(0.0), disagreement(5.0)
+    assert on < 0.5 * off, (on, off)

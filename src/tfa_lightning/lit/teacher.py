@@ -20,6 +20,10 @@ loss alone) leave looking at the named object as the only way to a low loss:
   colour and object word of the scene's objects, none says the others. It shapes the
   region features phi, and with it the teacher found the red bowl, which the terms above
   left at 0.000 (docs/results/session5-teacher/).
+- ``agree_weight``: queries that name the same object with another verb (task=all asks both
+  "pick up the white plate" and "push the white plate ...") attend alike on the same frame: KL to
+  their mean map. Task=all's pick-plate query looked at the table where its push twin found the
+  plate (docs/results/session18-teacher/query_swap.md). Push or pick alone has no such pairs.
 - ``queries_per_step``: ask a random k of those N queries each step (null: all N). The loss
   terms are weighted means, so this estimates the same terms at k / N of the cost.
 - ``warmup_epochs``: the entropy penalty (and ``follow_weight``) start after this many
@@ -114,6 +118,11 @@ class LitTeacher(L.LightningModule):
                             * w).sum() / w.sum().clamp_min(1.0)
                     self.log(f"train/loss_{name}", term, batch_size=n)
                     loss = loss + w_term * term
+        agree_weight = float(self.hparams["model"].get("agree_weight", 0.0))
+        if agree_weight > 0 and neg is not None:
+            agree = self._agreement(neg.p, batch["pos_target"], batch["pos_weight"][..., 0])
+            self.log("train/loss_agree", agree, batch_size=n)
+            loss = loss + agree_weight * agree
         entropy_weight = float(self.hparams["model"].get("entropy_weight", 0.0))
         warm = self.current_epoch < int(self.hparams["model"].get("warmup_epochs", 0))
         if warm:  # a diffuse map and a detector first: every region earns gradient before the map is sharpened
@@ -152,6 +161,20 @@ class LitTeacher(L.LightningModule):
                 loss = loss + follow_weight * follow
         self.log("train/loss", loss, prog_bar=True, batch_size=n)
         return loss
+
+    def _agreement(self, p: Tensor, bow: Tensor, here: Tensor) -> Tensor:
+        """Mean KL(q || p_i) over the present queries i [B, N] that share their colour and object words with
+        another present query ("pick up the white plate", "push the white plate from left to right"), where
+        q is the mean map of that group, its gradient stopped: one object, one place, whatever the verb.
+        Label-free: which commands name the same object is in the words; 0 where no two queries do."""
+        content = bow[0] * self._content.to(bow)  # [N, |V|]: the same rows in every frame (the dataset's queries)
+        same = (content[:, None] == content[None]).all(-1).to(p)  # [N, N]
+        w = same[None] * here[:, None, :]  # [B, N, N]: query j present and naming i's object
+        count = w.sum(-1)
+        q = (torch.einsum("bij,bjk->bik", w, p) / count.clamp_min(1.0)[..., None]).detach()
+        keep = here * (count > 1)
+        kl = (q * (q.clamp_min(1e-12).log() - p.clamp_min(1e-12).log())).sum(-1)
+        return (kl * keep).sum() / keep.sum().clamp_min(1.0)
 
     def _follow(self, p: Tensor, bow: Tensor, r: Tensor, temperature: float) -> Tensor:
         """KL(q || p) [B, Q] for attention p [B, Q, k] and queries' words ``bow`` [B, Q, |V|], where q is
