@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import torch
 
-from tfa_lightning.core.commands import COMMANDS, CONTENT_INDEX, VOCAB, commands_for_task, parse_command
+from tfa_lightning.core.commands import COMMANDS, CONTENT_INDEX, VOCAB, commands_for_task, parse_command, tokenize
 from tfa_lightning.data.episode import read_episode
 from tfa_lightning.data.manifest import read_manifest
 from tfa_lightning.lit.datamodule import EpisodeDataModule
@@ -528,3 +528,28 @@ def test_agreement_term_brings_the_pick_and_push_queries_of_one_object_together(
 
     off, on = disagreement(0.0), disagreement(5.0)
     assert on < 0.5 * off, (on, off)
+
+
+def test_content_query_reads_only_the_colour_and_object_words():
+    """model.query=content: "pick up the white plate" and "push the white plate from left to right" are one
+    query (the LSTM reads "white plate" alone, as if that were the command); the paper's sentence query
+    tells them apart; a misspelt choice is refused by name."""
+    frame, _ = _inputs(2)
+    pick, push = (parse_command(s) for s in ("pick up the white plate", "push the white plate from left to right"))
+    tokens = torch.from_numpy(np.stack([pick.tokens(), push.tokens()]))
+    content = tuple(i + 1 for i in CONTENT_INDEX)
+    for query in ("sentence", "content"):
+        torch.manual_seed(0)
+        net = build_teacher({**MODEL, "query": query}, len(VOCAB), content_tokens=content).eval()
+        with torch.no_grad():
+            out = net(frame[[0, 0]], tokens)
+            bare = net(frame[[0]], torch.from_numpy(tokenize("white plate"))[None])
+        if query == "content":
+            assert torch.equal(out.p[0], out.p[1]) and torch.equal(out.word_logits[0], out.word_logits[1])
+            torch.testing.assert_close(out.p[0], bare.p[0])
+        else:
+            u = net.encode_command(tokens)
+            assert (u[0] - u[1]).abs().max() > 1e-2 and not torch.equal(out.p[0], out.p[1])
+    with pytest.raises(ValueError, match="model.query='words'.*use sentence or content"):
+        build_teacher({**MODEL, "query": "words"}, len(VOCAB))
+    assert LitTeacher({**MODEL, "query": "content"}, INFO).net.query_keep.sum() == len(CONTENT_INDEX)

@@ -12,6 +12,8 @@ region_context: 2        # regions backbone: pixels around a region its feature 
 vgg19_weights: null      # backbone=vgg19: a local torchvision VGG19 state dict (.pth); nothing is downloaded
 train_backbone: false    # backbone=vgg19: fine-tune the VGG19 features too
 d_v: 200                 # word embedding size
+query: sentence          # sentence: the text LSTM reads the whole command (the paper); content: only its colour and
+                         # object words, so pick / push the white plate ask one query (beyond the paper)
 d_h: 200                 # text LSTM cell size
 d_psi: 200               # joint text-visual space
 d_tau: 200               # hidden size of the word MLP tau

@@ -24,6 +24,9 @@ loss alone) leave looking at the named object as the only way to a low loss:
   "pick up the white plate" and "push the white plate ...") attend alike on the same frame: KL to
   their mean map. Task=all's pick-plate query looked at the table where its push twin found the
   plate (docs/results/session18-teacher/query_swap.md). Push or pick alone has no such pairs.
+- ``query``: ``sentence`` (the paper: the LSTM reads the whole command) or ``content``: it reads the
+  colour and object words alone, so commands that name one object with another verb share their
+  query (beyond the paper; see ``agree_weight`` for the loss-side attempt, which failed).
 - ``queries_per_step``: ask a random k of those N queries each step (null: all N). The loss
   terms are weighted means, so this estimates the same terms at k / N of the cost.
 - ``warmup_epochs``: the entropy penalty (and ``follow_weight``) start after this many
@@ -77,7 +80,8 @@ class LitTeacher(L.LightningModule):
                              "the dataset was made with another vocabulary: collect it again")
         if model.get("scheduler", "none") not in ("none", "cosine"):
             raise ValueError(f"model.scheduler={model['scheduler']!r} (conf/model/teacher.yaml): use none or cosine")
-        self.net = build_teacher(model, vocab_size, pretrained=pretrained)
+        self.net = build_teacher(model, vocab_size, pretrained=pretrained,
+                                 content_tokens=tuple(i + 1 for i in CONTENT_INDEX))  # token id = VOCAB index + 1
         self.mask_options: dict[str, Any] = dict(model.get("mask") or {})
         self._sums: dict[str, list[float]] = {}  # metric -> [sum, count] over the validation epoch
         self._examples: list[dict[str, Tensor]] = []

@@ -35,9 +35,19 @@ class TeacherOutput:
 
 class Teacher(nn.Module):
     def __init__(self, vocab_size: int, backbone: nn.Module, d_phi: int, d_v: int = 200, d_h: int = 200,
-                 d_psi: int = 200, d_tau: int = 200, detector: bool = False) -> None:
+                 d_psi: int = 200, d_tau: int = 200, detector: bool = False,
+                 query_tokens: tuple[int, ...] | None = None) -> None:
         super().__init__()
         self.backbone = backbone
+        # Beyond the paper: the token ids the query reads (None: the whole sentence, the paper). Only the
+        # colour and object words: "pick up the white plate" and "push the white plate ..." ask the same
+        # query. Derived from the config, so not saved in checkpoints (persistent=False).
+        keep = torch.ones(vocab_size + 1, dtype=torch.bool)
+        if query_tokens is not None:
+            keep[:] = False
+            keep[list(query_tokens)] = True
+        keep[PAD] = False
+        self.register_buffer("query_keep", keep, persistent=False)
         self.W_omega = nn.Embedding(vocab_size + 1, d_v, padding_idx=PAD)  # token id 0 = padding
         self.lstm = nn.LSTM(d_v, d_h, batch_first=True)
         self.W_f = nn.Linear(d_phi, d_psi)
@@ -50,7 +60,11 @@ class Teacher(nn.Module):
                          if detector else None)
 
     def encode_command(self, tokens: Tensor) -> Tensor:
-        """u: the LSTM's hidden state after each command's last (non-padding) word."""
+        """u: the LSTM's hidden state after each command's last (non-padding) word it reads (``query_tokens``)."""
+        keep = self.query_keep[tokens]
+        if not bool(keep[tokens != PAD].all()):  # drop the words the query does not read, keep the order
+            order = torch.argsort((~keep).to(torch.int8), dim=1, stable=True)
+            tokens = torch.where(keep, tokens, PAD).gather(1, order)
         lengths = (tokens != PAD).sum(1)
         if bool((lengths == 0).any()):
             raise ValueError("a command has no tokens (all padding); tokens must come from commands.tokenize")
@@ -75,11 +89,18 @@ class Teacher(nn.Module):
         return out if many else TeacherOutput(p=p[:, 0], grid=grid, word_logits=out.word_logits[:, 0])
 
 
-def build_teacher(model: dict, vocab_size: int, pretrained: bool = True) -> Teacher:
-    """The teacher of a model config (conf/model/teacher.yaml); ``pretrained=False`` skips backbone weight files."""
+def build_teacher(model: dict, vocab_size: int, pretrained: bool = True,
+                  content_tokens: tuple[int, ...] | None = None) -> Teacher:
+    """The teacher of a model config (conf/model/teacher.yaml); ``pretrained=False`` skips backbone weight files.
+    ``content_tokens``: the colour and object words' token ids, which ``model.query=content`` reads alone."""
+    query = model.get("query", "sentence")
+    if query not in ("sentence", "content"):
+        raise ValueError(f"model.query={query!r} (conf/model/teacher.yaml): use sentence or content")
+    if query == "content" and not content_tokens:
+        raise ValueError("model.query=content needs the content words' token ids (content_tokens)")
     backbone = build_backbone(model, pretrained=pretrained)
     return Teacher(vocab_size, backbone, d_phi=backbone.d_phi, d_v=int(model.get("d_v", 200)),
                    d_h=int(model.get("d_h", 200)), d_psi=int(model.get("d_psi", 200)),
-                   d_tau=int(model.get("d_tau", 200)),
+                   d_tau=int(model.get("d_tau", 200)), query_tokens=content_tokens if query == "content" else None,
                    detector=model.get("mil_head", "own") == "own"
                    and (float(model.get("mil_weight", 0.0)) > 0 or float(model.get("follow_weight", 0.0)) > 0))
