@@ -170,3 +170,23 @@ def test_configs_compose_with_the_method_settings_from_the_experiment(overrides)
 def test_no_setting_is_read_through_a_hidden_default():
     """Every value a run uses is stated in a config file: no ${oc.select:...,default} in conf/."""
     assert not [str(p) for p in (REPO / "conf").rglob("*.yaml") if "oc.select" in p.read_text()]
+
+
+def test_teacher_cache_key_ignores_keys_added_later_at_their_old_value_and_task_all_has_its_own_teacher():
+    """A cached teacher stays found when an option is added (at the value that trains what was trained
+    before it existed), and is trained anew when the option is used; task=all's teacher settings."""
+    from conftest import compose_train
+
+    from tfa_lightning.pipeline import TEACHER_KEYS_ADDED, config_hash, plain, teacher_key
+
+    push = plain(compose_train(["task=push", "data_root=/nowhere"]).teacher)
+    assert {k: push[k] for k in TEACHER_KEYS_ADDED} == TEACHER_KEYS_ADDED  # push's defaults are the old teacher
+    before = {k: v for k, v in push.items() if k not in TEACHER_KEYS_ADDED}  # a config from before those keys
+    assert teacher_key(push, "m1") == config_hash(before, "m1") != teacher_key(push, "m2")
+    for key, used in {"scheduler": "cosine", "agree_weight": 1.0, "query": "content"}.items():
+        assert teacher_key({**push, key: used}, "m1") != teacher_key(push, "m1"), key
+    for overrides in (["task=all"], ["task=all", "model=teacher"]):
+        cfg = compose_train([*overrides, "data_root=/nowhere"])
+        t = cfg.model if "model=teacher" in overrides else cfg.teacher
+        assert (t.region_context, t.scheduler, t.query, t.frame_subsample) == (4, "cosine", "content", 5)
+    assert compose_train(["task=all", "teacher.region_context=2", "data_root=/nowhere"]).teacher.region_context == 2

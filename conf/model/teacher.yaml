@@ -8,12 +8,14 @@ backbone: regions        # regions: a small CNN on each of grid x grid regions, 
 grid: 32                 # regions backbone: k = grid x grid regions
 d_phi: 128               # regions backbone feature size (the paper's VGG19: 512)
 region_width: 32         # regions backbone conv width
-region_context: 2        # regions backbone: pixels around a region its feature also sees (0: none)
+region_context: ${task.teacher_region_context}  # regions backbone: pixels around a region its feature also sees
+                         # (0: none); per task (conf/task: push and pick 2, all 4)
 vgg19_weights: null      # backbone=vgg19: a local torchvision VGG19 state dict (.pth); nothing is downloaded
 train_backbone: false    # backbone=vgg19: fine-tune the VGG19 features too
 d_v: 200                 # word embedding size
-query: sentence          # sentence: the text LSTM reads the whole command (the paper); content: only its colour and
-                         # object words, so pick / push the white plate ask one query (beyond the paper)
+query: ${task.teacher_query}  # sentence: the text LSTM reads the whole command (the paper); content: only its
+                         # colour and object words, so pick / push the white plate ask one query (beyond the paper);
+                         # per task (conf/task: push and pick sentence, all content)
 d_h: 200                 # text LSTM cell size
 d_psi: 200               # joint text-visual space
 d_tau: 200               # hidden size of the word MLP tau
@@ -39,8 +41,8 @@ follow_weight: 0.0       # the attention follows the detector: KL to the regions
 follow_temperature: 1.0
 lr: 1.0e-3
 weight_decay: 0.0
-scheduler: none          # none: a constant lr (sessions 1-18); cosine: decay to 0 over the epochs, so the last
-                         # epoch settles (at a constant lr the per-command figures jump between epochs)
+scheduler: ${task.teacher_scheduler}  # none: a constant lr (sessions 1-18); cosine: decay to 0 over the epochs, so
+                         # the last epoch settles (a constant lr's per-command figures jump between epochs); per task
 batch_size: 16           # 32 until session 17: twice the steps for about the same epoch time (1.04x at 1 thread, about
                          # 1.1x at 2); the white plate, push's slow command, went 0.03 / 0.09 / 0.24 to 0.11 / 0.59 /
                          # 0.81 at epochs 1-3 (docs/results/session17-teacher/)

@@ -1,3 +1,6 @@
 name: pick
 commands: null
 teacher_frame_subsample: 3  # the teacher trains on every Nth frame; 360 demos of ~54 steps: every 3rd frame
+teacher_region_context: 2  # conf/model/teacher.yaml's per-task settings (task=all: conf/task/all.yaml)
+teacher_scheduler: none
+teacher_query: sentence

@@ -46,6 +46,18 @@ def config_hash(*parts: Any) -> str:
     return digest(json_bytes([plain(p) for p in parts]), algo="sha1", length=10)
 
 
+# Teacher config keys added after teachers were cached, each with the value at which it trains the teacher
+# trained before the key existed. At that value a key stays out of the cache key, so adding an option does
+# not retrain (or orphan) every cached teacher.
+TEACHER_KEYS_ADDED = {"scheduler": "none", "agree_weight": 0.0, "query": "sentence"}
+
+
+def teacher_key(teacher: Any, manifest_hash: str) -> str:
+    """The cache key of a teacher config trained on a dataset (its manifest's hash)."""
+    t = {k: v for k, v in plain(teacher).items() if k not in TEACHER_KEYS_ADDED or v != TEACHER_KEYS_ADDED[k]}
+    return config_hash(t, manifest_hash)
+
+
 def task_commands(cfg: DictConfig):
     """The commands this run trains and evaluates on (``task.commands`` may narrow them)."""
     chosen = cfg.task.get("commands")
@@ -120,7 +132,7 @@ def ensure_teacher(cfg: DictConfig, root: Path) -> Path:
     if given is not None:
         return given
     manifest_hash = digest(root / "manifest.json", algo="sha1", length=10)
-    key = config_hash(cfg.teacher, manifest_hash)
+    key = teacher_key(cfg.teacher, manifest_hash)
     path = Path(cfg.teacher_root) / key / "teacher.ckpt"
     if path.is_file():
         log.info("reusing teacher %s", path)
