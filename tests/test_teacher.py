@@ -386,6 +386,8 @@ def test_ablation_table_has_a_row_per_teacher_and_the_minimum_over_commands():
     assert lines[0].startswith("| teacher | blue_box | red_bowl | **min** | mean")
     assert lines[2].startswith("| paper | 0.900 | 0.000 | **0.000** | 0.450")
     assert lines[3].startswith("| ours | 0.800 | 0.700 | **0.700** | 0.750")
+    both = ablation_markdown({"all": row({"pick_red_bowl": 0.5, "push_red_bowl": 0.6, "push_blue_box": 0.9})})
+    assert both.startswith("| teacher | pick_red_bowl | blue_box | push_red_bowl | **min**")  # one object, two tasks
 
 
 def test_validation_figure_shows_every_command_round_robin():

@@ -104,7 +104,8 @@ def ablation_markdown(results: dict[str, dict[str, dict[str, float]]]) -> str:
     """One row per teacher (an ablation): p on target per command, its minimum and mean, the mean
     p on a look-alike, the mask on target's minimum, and word retrieval's mean."""
     commands = sorted({c for r in results.values() for c in r})
-    heads = [c.removeprefix("push_").removeprefix("pick_") for c in commands]
+    bare = [c.removeprefix("push_").removeprefix("pick_") for c in commands]
+    heads = [b if bare.count(b) == 1 else c for b, c in zip(bare, commands)]  # task=all: pick_red_bowl, push_red_bowl
     lines = ["| teacher | " + " | ".join(heads) + " | **min** | mean | p on look-alike | mask on target, min "
              "| word retrieval |", "|---|" + "---|" * (len(heads) + 5)]
     for name, r in results.items():
