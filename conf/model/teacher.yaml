@@ -26,7 +26,8 @@ entropy_weight: 0.02     # penalty on the attention's entropy: a peaked map cann
 present_weight: 1.0      # also ask each frame for the dataset's objects that ARE in its scene (episode meta):
                          # each must be named from its own region, so one spot cannot answer for two objects
 agree_weight: 0.0        # queries naming the same object (pick / push the white plate) attend alike on a frame:
-                         # KL to their mean map (task=all only: push or pick alone has no such pairs)
+                         # KL to their mean map (task=all only). At 1 it failed: both plate queries settled on one
+                         # wrong spot (docs/results/session19-teacher/); query=content fixed them
 robot_in_labels: false   # true (sessions 3-7): the white robot arm counts among every scene's objects, so "white" is
                          # never silenced and the detector learns that the gripper says it; false: only placed objects
 queries_per_step: null   # absent/present queries asked per step, a random k of the dataset's commands (null: all)
