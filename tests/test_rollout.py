@@ -110,6 +110,12 @@ def test_the_share_of_the_disturbance_x_prime_rebuilds_and_two_methods_side_by_s
     infos = side_by_side([tmp_path / "tfa", tmp_path / "wo_tfa"], tmp_path / "both.png")
     assert infos["tfa"]["share"]["disturbance"] == 0.0 and infos["wo_tfa"]["share"]["disturbance"] == 1.0
     assert (tmp_path / "both.png").stat().st_size > 1000
+    (tmp_path / "tfa_b").mkdir()  # a second run of one method (a variant): both kept, named by folder
+    for name in ("results.json", f"gorilla_visual_{episode.seed}.npz"):
+        (tmp_path / "tfa_b" / name).write_bytes((tmp_path / "wo_tfa" / name).read_bytes())
+    (tmp_path / "tfa_b" / "results.json").write_text(json.dumps({"meta": {"method": "tfa"}}))
+    twice = side_by_side([tmp_path / "tfa", tmp_path / "tfa_b"], tmp_path / "twice.png")
+    assert {k: v["share"]["disturbance"] for k, v in twice.items()} == {"tfa (tfa)": 0.0, "tfa (tfa_b)": 1.0}
     with pytest.raises(FileNotFoundError, match="holds no gorilla_.*disturbance=visual"):
         side_by_side([tmp_path], tmp_path / "none.png")
 

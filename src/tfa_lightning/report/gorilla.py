@@ -134,10 +134,14 @@ def side_by_side(folders: Sequence[str | Path], path: str | Path) -> dict[str, d
     rows: dict[str, np.ndarray] = {}
     infos: dict[str, dict] = {}
     titles, highlight = None, None
-    for folder in map(Path, folders):
-        data = np.load(_first_figure(folder), allow_pickle=False)
+    folders = list(map(Path, folders))
+    figures = [_first_figure(f) for f in folders]  # a folder without one fails here, by name
+    methods = [json.loads((f / "results.json").read_text())["meta"].get("method") or f.name for f in folders]
+    for folder, method, figure in zip(folders, methods, figures):
+        data = np.load(figure, allow_pickle=False)
         info = json.loads(str(data["info"]))
-        method = json.loads((folder / "results.json").read_text())["meta"].get("method") or folder.name
+        if methods.count(method) > 1:  # two runs of one method (e.g. two TFA variants): told apart by folder
+            method = f"{method} ({folder.name})"
         infos[method] = info
         titles = titles or [f"t={t}" for t in data["steps"]]
         highlight = highlight if highlight is not None else [bool(v) for v in data["in_view"]]
