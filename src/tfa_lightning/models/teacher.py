@@ -42,12 +42,11 @@ class Teacher(nn.Module):
         # Beyond the paper: the token ids the query reads (None: the whole sentence, the paper). Only the
         # colour and object words: "pick up the white plate" and "push the white plate ..." ask the same
         # query. Derived from the config, so not saved in checkpoints (persistent=False).
-        keep = torch.ones(vocab_size + 1, dtype=torch.bool)
+        keep = None
         if query_tokens is not None:
-            keep[:] = False
+            keep = torch.zeros(vocab_size + 1, dtype=torch.bool)
             keep[list(query_tokens)] = True
-        keep[PAD] = False
-        self.register_buffer("query_keep", keep, persistent=False)
+        self.register_buffer("query_keep", keep, persistent=False)  # None: every word (the paper)
         self.W_omega = nn.Embedding(vocab_size + 1, d_v, padding_idx=PAD)  # token id 0 = padding
         self.lstm = nn.LSTM(d_v, d_h, batch_first=True)
         self.W_f = nn.Linear(d_phi, d_psi)
@@ -61,8 +60,8 @@ class Teacher(nn.Module):
 
     def encode_command(self, tokens: Tensor) -> Tensor:
         """u: the LSTM's hidden state after each command's last (non-padding) word it reads (``query_tokens``)."""
-        keep = self.query_keep[tokens]
-        if not bool(keep[tokens != PAD].all()):  # drop the words the query does not read, keep the order
+        if self.query_keep is not None:  # drop the words the query does not read, keep the order (padding last)
+            keep = self.query_keep[tokens]
             order = torch.argsort((~keep).to(torch.int8), dim=1, stable=True)
             tokens = torch.where(keep, tokens, PAD).gather(1, order)
         lengths = (tokens != PAD).sum(1)
