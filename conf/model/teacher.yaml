@@ -40,6 +40,8 @@ mil_head: own            # own: a detector head of its own; shared: tau itself s
 follow_weight: 0.0       # the attention follows the detector: KL to the regions that say the query's colour and
                          # object words (gradient to every region: no lock-in on the first spot found)
 follow_temperature: 1.0
+follow_gate: none        # none: every query follows; unnamed: weighted by 1 - how surely the query names its least sure
+                         # colour / object word, so only queries stuck on a spot that names nothing follow (lock-in)
 lr: 1.0e-3
 weight_decay: 0.0
 scheduler: ${task.teacher_scheduler}  # none: a constant lr (sessions 1-18); cosine: decay to 0 over the epochs, so

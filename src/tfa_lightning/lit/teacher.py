@@ -32,7 +32,10 @@ loss alone) leave looking at the named object as the only way to a low loss:
 - ``warmup_epochs``: the entropy penalty (and ``follow_weight``) start after this many
   epochs, so the map is not sharpened onto the first spot found before every region earned
   gradient. ``follow_weight``: KL from p to the detector's regions (off: it halved p on
-  target, the detector fires on a halo around the objects).
+  target, the detector fires on a halo around the objects). ``follow_gate=unnamed`` weighs it per query by
+  1 - how surely the query names its least sure content word: a query locked on a spot that names nothing
+  (task=all: the dumbbell and the blue ring on the gripper at seed 1, while the detector had them) is pulled
+  to the detector's regions, and a query that found its object keeps its peak.
 
 All weights 0 is the paper's loss.
 
@@ -159,6 +162,13 @@ class LitTeacher(L.LightningModule):
                 if neg is not None and "pos_weight" in batch:  # the scene's other objects too
                     p, bow = torch.cat([p, neg.p], 1), torch.cat([bow, batch["pos_target"]], 1)
                     keep = torch.cat([keep, batch["pos_weight"][..., 0]], 1)
+                gate = m.get("follow_gate", "none")
+                if gate not in ("none", "unnamed"):
+                    raise ValueError(f"model.follow_gate={gate!r} (conf/model/teacher.yaml): use none or unnamed")
+                if gate == "unnamed":  # only queries that do not yet name their object: the found keep their peak
+                    logits = out.word_logits[:, None] if p.shape[1] == 1 else \
+                        torch.cat([out.word_logits[:, None], neg.word_logits], 1)
+                    keep = keep * self._unnamed(logits, bow)
                 follow = (self._follow(p, bow, r, float(m.get("follow_temperature", 1.0))) * keep).sum() \
                     / keep.sum().clamp_min(1.0)
                 self.log("train/loss_follow", follow, batch_size=n)
@@ -179,6 +189,13 @@ class LitTeacher(L.LightningModule):
         keep = here * (count > 1)
         kl = (q * (q.clamp_min(1e-12).log() - p.clamp_min(1e-12).log())).sum(-1)
         return (kl * keep).sum() / keep.sum().clamp_min(1.0)
+
+    def _unnamed(self, word_logits: Tensor, bow: Tensor) -> Tensor:
+        """1 - how surely a query [B, Q] names its least sure colour or object word (gradient stopped): ~0 for a
+        query that found its object, ~1 for one stuck on a spot that says none of them (the gripper)."""
+        content = bow * self._content.to(bow)
+        sure = torch.where(content > 0, torch.sigmoid(word_logits), torch.ones_like(word_logits)).amin(-1)
+        return (1.0 - sure).detach()
 
     def _follow(self, p: Tensor, bow: Tensor, r: Tensor, temperature: float) -> Tensor:
         """KL(q || p) [B, Q] for attention p [B, Q, k] and queries' words ``bow`` [B, Q, |V|], where q is
