@@ -165,11 +165,12 @@ class LitTeacher(L.LightningModule):
                 gate = m.get("follow_gate", "none")
                 if gate not in ("none", "unnamed"):
                     raise ValueError(f"model.follow_gate={gate!r} (conf/model/teacher.yaml): use none or unnamed")
+                weight = keep
                 if gate == "unnamed":  # only queries that do not yet name their object: the found keep their peak
                     logits = out.word_logits[:, None] if p.shape[1] == 1 else \
                         torch.cat([out.word_logits[:, None], neg.word_logits], 1)
-                    keep = keep * self._unnamed(logits, bow)
-                follow = (self._follow(p, bow, r, float(m.get("follow_temperature", 1.0))) * keep).sum() \
+                    weight = keep * self._unnamed(logits, bow)  # still a mean over all queries: ~0 once all are found
+                follow = (self._follow(p, bow, r, float(m.get("follow_temperature", 1.0))) * weight).sum() \
                     / keep.sum().clamp_min(1.0)
                 self.log("train/loss_follow", follow, batch_size=n)
                 loss = loss + follow_weight * follow
