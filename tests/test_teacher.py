@@ -555,3 +555,49 @@ def test_content_query_reads_only_the_colour_and_object_words():
     with pytest.raises(ValueError, match="model.query='words'.*use sentence or content"):
         build_teacher({**MODEL, "query": "words"}, len(VOCAB))
     assert LitTeacher({**MODEL, "query": "content"}, INFO).net.query_keep.sum() == len(CONTENT_INDEX)
+
+
+def test_follow_gate_pulls_only_queries_that_do_not_name_their_object(push_dataset):
+    """follow_gate=unnamed weighs each query's follow term by 1 - how surely it names its least sure colour or
+    object word: the ungated term when no query names its words, ~0 when all do (a found peak is left alone),
+    and otherwise the weighted mean over all queries. A misspelt gate is refused by name."""
+    torch.manual_seed(0)
+    dm = EpisodeDataModule(push_dataset, mode="frames", batch_size=8, subsample=1)
+    dm.setup()
+    batch = next(iter(dm.train_dataloader()))
+    loss = {**MODEL, "present_weight": 1.0, "mil_weight": 1.0, "follow_weight": 1.0, "warmup_epochs": 0}
+    module = LitTeacher({**loss, "follow_gate": "none"}, dm.data_info).eval()
+    gated = LitTeacher({**loss, "follow_gate": "unnamed"}, dm.data_info).eval()
+    start = {k: v.clone() for k, v in module.state_dict().items()}
+    gated.load_state_dict(start)
+    content = list(CONTENT_INDEX)
+
+    def follow(m: LitTeacher, content_bias: float | None) -> float:
+        logged: dict[str, float] = {}
+        m.log = lambda name, value, **kw: logged.__setitem__(name, float(value))
+        if content_bias is not None:
+            m.net.tau[-1].bias.data[content] = content_bias
+        with torch.no_grad():
+            m.training_step(batch, 0)
+        return logged["train/loss_follow"]
+
+    free = follow(module, None)
+    assert follow(gated, -30.0) == pytest.approx(follow(module, -30.0), rel=1e-4)  # nothing named: all follow
+    assert follow(gated, 30.0) < 1e-6 * follow(module, 30.0)  # every query names its words: none is pulled
+    gated.load_state_dict(start)
+    with torch.no_grad():  # in between: each query by 1 - its least sure content word
+        out = gated.net(batch["frame"], batch["tokens"])
+        neg = gated.net.attend(*gated.net.backbone(batch["frame"]), batch["neg_tokens"])
+        bow = torch.cat([batch["bow"][:, None], batch["pos_target"]], 1)
+        keep = torch.cat([torch.ones(len(bow), 1), batch["pos_weight"][..., 0]], 1)
+        logits = torch.cat([out.word_logits[:, None], neg.word_logits], 1)
+        sure = torch.sigmoid(logits)[..., content].where(bow[..., content] > 0, torch.ones(())).amin(-1)
+        r = gated.net.detector(gated.net.backbone(batch["frame"])[0])
+        kl = gated._follow(torch.cat([out.p[:, None], neg.p], 1), bow, r, 1.0)
+    assert 0 < float(((1 - sure) * keep).sum()) < float(keep.sum())
+    assert follow(gated, None) == pytest.approx(float((kl * keep * (1 - sure)).sum() / keep.sum()), rel=1e-4)
+    assert follow(gated, None) < free  # free: the ungated term from the same start
+    misspelt = LitTeacher({**loss, "follow_gate": "always"}, dm.data_info)
+    misspelt.log = lambda *a, **kw: None
+    with pytest.raises(ValueError, match="model.follow_gate='always'.*use none or unnamed"):
+        misspelt.training_step(batch, 0)
