@@ -70,3 +70,13 @@ def all_dataset(data_root) -> Path:
     """2 expert demonstrations of each of the ten commands at 32 x 32 (task=all): the only task whose
     commands name one object twice (pick and push the red bowl, the white plate)."""
     return _collect(data_root, "all")
+
+
+@pytest.fixture(scope="module")
+def env():
+    """A 32 x 32 TabletopEnv for a test module (test_env, test_expert), closed after it."""
+    from tfa_lightning.sim.env import TabletopEnv
+
+    e = TabletopEnv(sim={"image_size": 32})
+    yield e
+    e.close()

@@ -18,13 +18,6 @@ CONF = Path(__file__).resolve().parents[1] / "conf"
 INFO_KEYS = {"success", "lenient_success", "task_done", "at_home", "reached", "wrong_object", "moved", "rival_moved", "phase", "step", "state", "seg", "disturbances"}
 
 
-@pytest.fixture(scope="module")
-def env():
-    e = TabletopEnv(sim={"image_size": 32})
-    yield e
-    e.close()
-
-
 @pytest.mark.slow
 @pytest.mark.filterwarnings("ignore:.*symmetric and normalized space")
 def test_env_checker_passes(env):

@@ -11,13 +11,6 @@ from tfa_lightning.sim.env import TabletopEnv
 from tfa_lightning.sim.expert import ScriptedExpert
 
 
-@pytest.fixture(scope="module")
-def env():
-    e = TabletopEnv(sim={"image_size": 32})
-    yield e
-    e.close()
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("command", COMMANDS, ids=lambda c: c.name)
 def test_expert_succeeds_on_every_command(env, command):

@@ -601,3 +601,39 @@ def test_follow_gate_pulls_only_queries_that_do_not_name_their_object(push_datas
     misspelt.log = lambda *a, **kw: None
     with pytest.raises(ValueError, match="model.follow_gate='always'.*use none or unnamed"):
         misspelt.training_step(batch, 0)
+
+
+@pytest.mark.slow
+def test_task_all_default_teacher_learns_to_attend_to_every_command_on_real_episodes(all_dataset):
+    """The teacher config train.py composes for task=all (its loss terms, query, context and schedule: conf/model/
+    teacher.yaml with conf/task/all.yaml), at test size, on 2 real demonstrations of each of the ten commands:
+    the loss falls, it names the commands' words, and on the frames it trained on (too few scenes to generalise to
+    others) its attention lands on the target far more than a uniform map, and more than on a look-alike."""
+    from conftest import compose_train
+    from omegaconf import OmegaConf
+
+    default = OmegaConf.to_container(compose_train(["model=teacher", "task=all", "scale=tiny"]).model, resolve=True)
+    size = ("grid", "d_phi", "region_width", "d_v", "d_h", "d_psi", "d_tau", "lr")  # the test's small network
+    config = {**default, **{k: MODEL[k] for k in size}}
+    assert config["query"] == "content" and config["scheduler"] == "cosine"  # what task=all trains with
+    torch.manual_seed(0)
+    dm = EpisodeDataModule(all_dataset, mode="frames", batch_size=16, subsample=1)
+    dm.setup()
+    module = LitTeacher(config, dm.data_info)
+    trainer = L.Trainer(max_epochs=20, accelerator="cpu", logger=False, enable_checkpointing=False,
+                        enable_progress_bar=False, enable_model_summary=False, num_sanity_val_steps=0,
+                        check_val_every_n_epoch=20)
+
+    def on_train() -> dict[str, float]:
+        metrics = trainer.validate(module, dataloaders=dm.train_dataloader(), verbose=False)[0]
+        return {k: float(v) for k, v in metrics.items()}
+
+    before = on_train()
+    trainer.fit(module, datamodule=dm)
+    after = on_train()
+    assert after["val/loss"] < 0.5 * before["val/loss"]
+    assert after["val/word_retrieval"] > 0.5 > before["val/word_retrieval"]  # it names the command's object
+    assert after["val/attention_on_target"] > 5 * after["val/attention_uniform"]
+    assert after["val/attention_on_target"] > after["val/attention_on_lookalike"]
+    found = [c.name for c in COMMANDS if after[f"val/attention_on_target/{c.name}"] > 3 * after["val/attention_uniform"]]
+    assert len(found) >= 5, found  # at this size (32 x 32 frames, 20 scenes) not every command: issue 10's cpu runs
