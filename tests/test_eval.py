@@ -95,8 +95,14 @@ def test_same_seeds_same_results_with_one_or_two_workers(policy_ckpt, tmp_path):
         assert len(list(out.glob("gorilla_visual_*.png"))) == 1
         rows = np.load(next(out.glob("gorilla_visual_*.npz")))
         assert ("row_m" in rows) == (figure_teacher is not None)  # the teacher's masked frames, beside m'
+        placed = out / "reconstructions_visual.json"  # m' placement and x' PSNR on the policy's own frames
+        assert placed.exists() == (figure_teacher is not None)
         if figure_teacher is not None:
             assert rows["row_m"].shape == rows["row_x"].shape and rows["row_m"].dtype == np.uint8
+            placed = json.loads(placed.read_text())
+            assert len(placed["episodes"]) == 1 and placed["episodes"][0]["frames"] <= 12
+            assert set(placed["median_over_episodes"]) == {"m_centroid_px", "m_centroid_px_mean", "x_psnr",
+                                                           "x_psnr_mean_frame"}
     a, b = runs
     assert list(a["protocols"]) == ["benign", "visual"]
     assert a["protocols"] == b["protocols"]

@@ -10,7 +10,13 @@ import torch
 
 from tfa_lightning.core.commands import commands_for_task
 from tfa_lightning.core.seeds import range_of
-from tfa_lightning.report.gorilla import gorilla_figure, pick_steps, reproduced_share, side_by_side
+from tfa_lightning.report.gorilla import (
+    closed_loop_reconstruction,
+    gorilla_figure,
+    pick_steps,
+    reproduced_share,
+    side_by_side,
+)
 from tfa_lightning.rollout.evaluate import evaluate, make_jobs, resolve_commands
 from tfa_lightning.rollout.policies import RandomPolicy, check_spec
 
@@ -118,6 +124,23 @@ def test_the_share_of_the_disturbance_x_prime_rebuilds_and_two_methods_side_by_s
     assert {k: v["share"]["disturbance"] for k, v in twice.items()} == {"tfa (tfa)": 0.0, "tfa (tfa_b)": 1.0}
     with pytest.raises(FileNotFoundError, match="holds no gorilla_.*disturbance=visual"):
         side_by_side([tmp_path], tmp_path / "none.png")
+
+
+def test_m_prime_placement_on_closed_loop_frames_is_the_centroid_distance_it_says():
+    """On an episode's own frames: m' drawing the target where m has it is 0 px off, the same blob 5 columns
+    over is 5 px off; a fixed spot's baseline and x' PSNR (against the mean frame's) stand beside it."""
+    frames = np.full((4, 16, 16, 3), 90, np.uint8)
+    masked = np.full_like(frames, 128)  # 128: 0 on the [-1, 1] scale, masked out
+    for t in range(4):  # the target moves one row a step
+        frames[t, 2 + t:5 + t, 3:6] = 250
+        masked[t, 2 + t:5 + t, 3:6] = 250
+    shifted = np.roll(masked, 5, axis=2)
+    on = closed_loop_reconstruction(frames, masked, frames, masked)
+    off = closed_loop_reconstruction(frames, masked, np.full_like(frames, 90), shifted)
+    assert on["m_centroid_px"] == pytest.approx(0.0, abs=1e-4) and off["m_centroid_px"] == pytest.approx(5.0, abs=1e-4)
+    assert on["m_centroid_px_mean"] == pytest.approx(0.5, abs=1e-4)  # rows 3..6 from their mean 4.5: 1.5, 0.5 (lower median)
+    assert on["x_psnr"] > 60 > off["x_psnr"] and on["frames"] == 4
+    assert set(closed_loop_reconstruction(frames, None, frames, None)) == {"x_psnr", "x_psnr_mean_frame", "frames"}
 
 
 @pytest.mark.slow

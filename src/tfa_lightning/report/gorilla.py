@@ -7,7 +7,8 @@ target object stays. :func:`image_rows` draws any such rows of images (the
 training callback's x, x', m, m' grid uses it too).
 
 Beside each figure: :func:`reproduced_share`, the share of the disturbance's pixels (segmentation
-label 255) that x' reproduces, and the rows in an ``.npz``, so that
+label 255) that x' reproduces; :func:`closed_loop_reconstruction`, the validation windows' reconstruction
+figures (m' placement, x' PSNR) on the policy's own frames; and the rows in an ``.npz``, so that
 ``python -m tfa_lightning.report.gorilla EVAL_TFA EVAL_WO_TFA`` puts two methods' figures side by
 side (the first disturbed episode of each) with their shares.
 """
@@ -20,9 +21,12 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from tfa_lightning.core.figures import save_figure
 from tfa_lightning.core.files import atomic_path
+from tfa_lightning.core.images import uint8_to_unit
+from tfa_lightning.models.reconstruction_metrics import reconstruction_metrics
 
 DISTURBANCE_LABEL = 255  # segmentation label of disturbance bodies (hands, gorilla)
 REPRODUCED_TOLERANCE = 32  # a pixel of x' "shows" x there when their mean channel difference is this or less (of 255)
@@ -42,6 +46,19 @@ def reproduced_share(frames: np.ndarray, segs: np.ndarray, x_prime: np.ndarray,
     return {"disturbance": float(shown[ghost].mean()) if n else float("nan"),
             "elsewhere": float(shown[~ghost].mean()) if n else float("nan"),
             "disturbance_pixels": n, "frames_in_view": int(in_view.sum())}
+
+
+def closed_loop_reconstruction(frames: np.ndarray, masked: np.ndarray | None, x_prime: np.ndarray,
+                               m_prime: np.ndarray | None) -> dict[str, float | int]:
+    """What ``models.reconstruction_metrics`` says on validation windows of demonstrations, on one closed-loop
+    episode instead (uint8 [T, H, W, 3] each: the frames x, the teacher's masked frames m, G's x' and m'):
+    the median distance in px between the target's centroid in m' and in m beside a fixed spot's, and x'
+    PSNR beside the mean frame's (x' alone without m or m'). Demonstration frames are not the policy's own
+    (issue 13: m' placed the target there, 2.3 px, and not in the gorilla episode)."""
+    unit = [None if a is None else uint8_to_unit(torch.from_numpy(np.ascontiguousarray(a)))
+            for a in (frames, x_prime, masked, m_prime)]
+    out = {k: float(v) for k, v in reconstruction_metrics(*unit).items()}
+    return {**out, "frames": len(frames)}
 
 
 def image_rows(
@@ -108,14 +125,18 @@ def gorilla_figure(result, path: str | Path, n_columns: int = 8, masked: np.ndar
         rows["m"] = masked[steps]
     if m_prime is not None:
         rows["m'"] = m_prime[steps]
+    placed = closed_loop_reconstruction(result.frames, masked, x_prime, m_prime) \
+        if masked is not None and m_prime is not None else None  # a policy without the masked branch: none
     title = f"{result.command} (seed {result.seed}; disturbance: {kinds}; red = in view)"
     if share is not None and share["disturbance_pixels"]:
         title += f"\nx' rebuilds {share['disturbance']:.0%} of the disturbance's pixels, {share['elsewhere']:.0%} elsewhere"
+    if placed is not None:
+        title += f"\nm' {placed['m_centroid_px']:.1f} px from m's target (a fixed spot: {placed['m_centroid_px_mean']:.1f})"
     path = Path(path)
     with atomic_path(path.with_suffix(".npz")) as tmp:  # for the side-by-side figure of two methods
         np.savez_compressed(tmp, steps=steps, in_view=np.array(in_view), **{f"row_{k}": v for k, v in rows.items()},
                             info=np.array(json.dumps({"command": result.command, "seed": result.seed,
-                                                      "kinds": kinds, "share": share})))
+                                                      "kinds": kinds, "share": share, "placed": placed})))
     return image_rows(rows, path, column_titles=[f"t={t}" for t in steps], highlight=in_view, title=title)
 
 
@@ -164,7 +185,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         s = info["share"] or {}
         print(f"{method:14s} {info['command']} seed {info['seed']} ({info['kinds']}): x' rebuilds "
               f"{s.get('disturbance', float('nan')):.1%} of {s.get('disturbance_pixels', 0)} disturbance pixels "
-              f"in {s.get('frames_in_view', 0)} frames, {s.get('elsewhere', float('nan')):.1%} of the others")
+              f"in {s.get('frames_in_view', 0)} frames, {s.get('elsewhere', float('nan')):.1%} of the others"
+              + (f"; m' {info['placed']['m_centroid_px']:.1f} px from m's target" if info.get("placed") else ""))
     print(args.out)
     print(json.dumps(infos))
 

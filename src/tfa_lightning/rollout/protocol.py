@@ -19,11 +19,13 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from tfa_lightning.core.commands import Command, parse_command
 from tfa_lightning.core.files import write_json_atomic
 from tfa_lightning.core.video import write_video
 from tfa_lightning.report import tables
-from tfa_lightning.report.gorilla import gorilla_figure
+from tfa_lightning.report.gorilla import closed_loop_reconstruction, gorilla_figure
 from tfa_lightning.rollout.evaluate import evaluate
 from tfa_lightning.rollout.policies import policy_model
 from tfa_lightning.sim.disturbances import Disturbances
@@ -121,19 +123,34 @@ def run_protocols(
             write_video(r.frames, out / "videos" / f"{name}_{r.seed}.mp4")
         shown = [r for r in kept if r.reconstructions is not None]
         if shown:  # an episode in which the disturbance fired, when one did
+            masked = closed_loop_masks(shown, teacher) if teacher is not None else {}
             r = next((r for r in shown if r.disturbances), shown[0])
-            masked = None
-            if teacher is not None:  # the row m: what the teacher showed the policy in that episode
-                from tfa_lightning.lit.mask_cache import frame_masks, masked_frames
-                from tfa_lightning.lit.teacher import load_teacher
-
-                masked = masked_frames(r.frames, frame_masks(load_teacher(teacher), r.frames, parse_command(r.command)))
-            gorilla_figure(r, out / f"gorilla_{name}_{r.seed}.png", masked=masked)
+            gorilla_figure(r, out / f"gorilla_{name}_{r.seed}.png", masked=masked.get(r.seed))
+            if masked:
+                write_json_atomic(out / f"reconstructions_{name}.json", closed_loop_summary(shown, masked))
         write_json_atomic(out / PROTOCOLS / f"{name}.json", {"meta": meta, "episodes": records})  # after its files
         done[name] = records
     payload = tables.results_payload({name: done[name] for name in protocols}, meta)
     tables.write_results(out, payload)
     return payload
+
+
+def closed_loop_masks(shown: list, teacher: str | Path) -> dict[int, np.ndarray]:
+    """The teacher's masked frames m (what it showed the policy) of each episode kept with x', m', by seed."""
+    from tfa_lightning.lit.mask_cache import frame_masks, masked_frames
+    from tfa_lightning.lit.teacher import load_teacher
+
+    net = load_teacher(teacher)
+    return {r.seed: masked_frames(r.frames, frame_masks(net, r.frames, parse_command(r.command))) for r in shown}
+
+
+def closed_loop_summary(shown: list, masked: dict[int, np.ndarray]) -> dict[str, Any]:
+    """``report.gorilla.closed_loop_reconstruction`` of each kept episode, and their medians over episodes."""
+    episodes = [{"seed": r.seed, "command": r.command, "disturbed": bool(r.disturbances),
+                 **closed_loop_reconstruction(r.frames, masked[r.seed], *r.reconstructions)} for r in shown]
+    keys = [k for k in ("m_centroid_px", "m_centroid_px_mean", "x_psnr", "x_psnr_mean_frame") if k in episodes[0]]
+    return {"median_over_episodes": {k: float(np.median([e[k] for e in episodes])) for k in keys},
+            "episodes": episodes}
 
 
 def overall_rate(payload: dict[str, Any], protocol: str = "benign") -> float:
