@@ -137,13 +137,15 @@ def test_vgg19_builds_from_a_torchvision_state_dict_and_refuses_without_one(tmp_
 
 # The loss terms the default config trains with (conf/model/teacher.yaml), beyond the paper's.
 LOSS_KEYS = ("absent_weight", "present_weight", "entropy_weight", "warmup_epochs", "mil_weight", "mil_sharpness",
-             "follow_weight", "follow_temperature")
+             "follow_weight", "follow_temperature", "follow_gate")
 
 
-def _default_loss() -> dict:
-    import yaml
+def _default_loss(task: str = "push") -> dict:
+    """The loss terms of the teacher config train.py composes for ``task`` (some are per task: conf/task)."""
+    from conftest import compose_train
+    from omegaconf import OmegaConf
 
-    conf = yaml.safe_load((Path(__file__).resolve().parents[1] / "conf" / "model" / "teacher.yaml").read_text())
+    conf = OmegaConf.to_container(compose_train(["model=teacher", f"task={task}", "scale=tiny"]).model, resolve=True)
     return {k: conf[k] for k in LOSS_KEYS}
 
 

@@ -37,11 +37,12 @@ mil_weight: 1.0          # region word detector (tau on each region alone), mult
                          # scene's objects (episode meta): some region says each of their words, none the others
 mil_sharpness: 5.0       # its smooth max over regions (logsumexp sharpness)
 mil_head: own            # own: a detector head of its own; shared: tau itself says each region's words
-follow_weight: 0.0       # the attention follows the detector: KL to the regions that say the query's colour and
-                         # object words (gradient to every region: no lock-in on the first spot found)
-follow_temperature: 1.0
-follow_gate: none        # none: every query follows; unnamed: weighted by 1 - how surely the query names its least sure
-                         # colour / object word, so only queries stuck on a spot that names nothing follow (lock-in)
+follow_weight: ${task.teacher_follow_weight}  # the attention follows the detector: KL to the regions that say the
+                         # query's colour and object words (gradient to every region: no lock-in on the first spot
+                         # found); per task (conf/task: push and pick 0, all 1 with the gate)
+follow_temperature: ${task.teacher_follow_temperature}
+follow_gate: ${task.teacher_follow_gate}  # none: every query follows; unnamed: weighted by 1 - how surely the query names
+                         # its least sure colour / object word, so only queries stuck on a spot that names nothing follow
 lr: 1.0e-3
 weight_decay: 0.0
 scheduler: ${task.teacher_scheduler}  # none: a constant lr (sessions 1-18); cosine: decay to 0 over the epochs, so

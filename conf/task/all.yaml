@@ -5,3 +5,6 @@ teacher_frame_subsample: 5  # the teacher trains on every Nth frame; 600 demos: 
 teacher_region_context: 4   # 10 x 10 px per region: the towel from 0.120 to 0.605 (docs/results/session18-teacher/)
 teacher_scheduler: cosine   # the last epoch settles: min 0.404 -> 0.272 but mean 0.697 -> 0.776 with context 4
 teacher_query: content      # pick / push the white plate and the red bowl share a query (docs/results/session19-teacher/)
+teacher_follow_weight: 1.0  # with the gate, queries stuck on the gripper follow the detector: min over two seeds 0.000 -> 0.375
+teacher_follow_gate: unnamed  # (seed 1's dumbbell and blue ring), 0.460 -> 0.594 at seed 0 (docs/results/session20-teacher/)
+teacher_follow_temperature: 1.0

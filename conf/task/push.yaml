@@ -5,3 +5,6 @@ teacher_frame_subsample: 3  # the teacher trains on every Nth frame; 240 demos a
 teacher_region_context: 2  # conf/model/teacher.yaml's per-task settings (task=all: conf/task/all.yaml)
 teacher_scheduler: none
 teacher_query: sentence
+teacher_follow_weight: 0.0
+teacher_follow_gate: none
+teacher_follow_temperature: 1.0
