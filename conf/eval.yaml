@@ -17,7 +17,8 @@ start_seed: 0        # evaluation seeds eval_seed(start_seed, command, episode, 
 seed_range: test     # test: reported numbers; val: tuning (the range train.py's rollout checks choose on)
 factors: []          # held-out scene factors, one protocol each: light | table | camera | distractors, or all (sim/factors.py)
 workers: 2
-n_videos: 2          # episodes per protocol kept as mp4 (and, disturbed, for the gorilla figure)
+n_videos: 2          # episodes per protocol kept as mp4 (and, disturbed, for the gorilla figure and, with a teacher,
+                     # reconstructions_<protocol>.json: m' placement and x' PSNR on those closed-loop episodes)
 teacher: auto        # the gorilla figure's row m (the teacher's masked frames): auto = the teacher of the
                      # checkpoint's run (<run>/summary.json, models with masks), a teacher checkpoint, or null
 out: null            # default: the Hydra run folder
