@@ -606,7 +606,7 @@ def test_follow_gate_pulls_only_queries_that_do_not_name_their_object(push_datas
 
 
 @pytest.mark.slow
-def test_task_all_default_teacher_learns_to_attend_to_every_command_on_real_episodes(all_dataset):
+def test_task_all_default_teacher_learns_to_attend_on_real_episodes(all_dataset, tmp_path):
     """The teacher config train.py composes for task=all (its loss terms, query, context and schedule: conf/model/
     teacher.yaml with conf/task/all.yaml), at test size, on 2 real demonstrations of each of the ten commands:
     the loss falls, it names the commands' words, and on the frames it trained on (too few scenes to generalise to
@@ -624,7 +624,7 @@ def test_task_all_default_teacher_learns_to_attend_to_every_command_on_real_epis
     module = LitTeacher(config, dm.data_info)
     trainer = L.Trainer(max_epochs=20, accelerator="cpu", logger=False, enable_checkpointing=False,
                         enable_progress_bar=False, enable_model_summary=False, num_sanity_val_steps=0,
-                        check_val_every_n_epoch=20)
+                        check_val_every_n_epoch=20, default_root_dir=str(tmp_path))  # its figures go there
 
     def on_train() -> dict[str, float]:
         metrics = trainer.validate(module, dataloaders=dm.train_dataloader(), verbose=False)[0]
