@@ -101,8 +101,9 @@ def test_same_seeds_same_results_with_one_or_two_workers(policy_ckpt, tmp_path):
             assert rows["row_m"].shape == rows["row_x"].shape and rows["row_m"].dtype == np.uint8
             placed = json.loads(placed.read_text())
             assert len(placed["episodes"]) == 1 and placed["episodes"][0]["frames"] <= 12
-            assert set(placed["median_over_episodes"]) == {"m_centroid_px", "m_centroid_px_mean", "x_psnr",
-                                                           "x_psnr_mean_frame"}
+            assert set(placed["all_frames"]) == {"m_centroid_px", "m_centroid_px_mean", "x_psnr", "x_psnr_mean_frame",
+                                                 "frames"}
+            assert placed["all_frames"]["frames"] == placed["episodes"][0]["frames"]
     a, b = runs
     assert list(a["protocols"]) == ["benign", "visual"]
     assert a["protocols"] == b["protocols"]

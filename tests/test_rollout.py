@@ -141,6 +141,20 @@ def test_m_prime_placement_on_closed_loop_frames_is_the_centroid_distance_it_say
     assert on["m_centroid_px_mean"] == pytest.approx(0.5, abs=1e-4)  # rows 3..6 from their mean 4.5: 1.5, 0.5 (lower median)
     assert on["x_psnr"] > 60 > off["x_psnr"] and on["frames"] == 4
     assert set(closed_loop_reconstruction(frames, None, frames, None)) == {"x_psnr", "x_psnr_mean_frame", "frames"}
+    # Over several episodes the fixed spot is that of all their frames: within one it would know the scene.
+    from types import SimpleNamespace
+
+    from tfa_lightning.rollout.protocol import closed_loop_summary
+
+    still = np.full((4, 16, 16, 3), 128, np.uint8)
+    still[:, 2:5, 3:6] = 250  # a target that does not move
+    there = np.roll(still, 8, axis=2)  # another scene: the target 8 columns over
+    episodes = [SimpleNamespace(seed=s, command="c", disturbances=[], frames=m, reconstructions=(m, m))
+                for s, m in ((1, still), (2, there))]
+    summary = closed_loop_summary(episodes, {1: still, 2: there})
+    assert [e["m_centroid_px_mean"] for e in summary["episodes"]] == [0.0, 0.0]
+    assert summary["all_frames"]["m_centroid_px_mean"] == pytest.approx(4.0, abs=1e-4)
+    assert summary["all_frames"]["m_centroid_px"] == pytest.approx(0.0, abs=1e-4) and summary["all_frames"]["frames"] == 8
 
 
 @pytest.mark.slow

@@ -145,12 +145,18 @@ def closed_loop_masks(shown: list, teacher: str | Path) -> dict[int, np.ndarray]
 
 
 def closed_loop_summary(shown: list, masked: dict[int, np.ndarray]) -> dict[str, Any]:
-    """``report.gorilla.closed_loop_reconstruction`` of each kept episode, and their medians over episodes."""
-    episodes = [{"seed": r.seed, "command": r.command, "disturbed": bool(r.disturbances),
-                 **closed_loop_reconstruction(r.frames, masked[r.seed], *r.reconstructions)} for r in shown]
-    keys = [k for k in ("m_centroid_px", "m_centroid_px_mean", "x_psnr", "x_psnr_mean_frame") if k in episodes[0]]
-    return {"median_over_episodes": {k: float(np.median([e[k] for e in episodes])) for k in keys},
-            "episodes": episodes}
+    """``report.gorilla.closed_loop_reconstruction`` over the frames of every kept episode together (``all_frames``:
+    as on validation windows, the fixed spot and the mean frame are those of frames from many scenes; within
+    one episode they would know the scene), and of each episode alone."""
+    def joined(i: int) -> np.ndarray | None:
+        parts = [r.reconstructions[i] for r in shown]
+        return None if any(a is None for a in parts) else np.concatenate(parts)
+
+    frames = np.concatenate([r.frames for r in shown])
+    return {"all_frames": closed_loop_reconstruction(frames, np.concatenate([masked[r.seed] for r in shown]),
+                                                     joined(0), joined(1)),
+            "episodes": [{"seed": r.seed, "command": r.command, "disturbed": bool(r.disturbances),
+                          **closed_loop_reconstruction(r.frames, masked[r.seed], *r.reconstructions)} for r in shown]}
 
 
 def overall_rate(payload: dict[str, Any], protocol: str = "benign") -> float:
