@@ -144,7 +144,7 @@ def test_m_prime_placement_on_closed_loop_frames_is_the_centroid_distance_it_say
     # Over several episodes the fixed spot is that of all their frames: within one it would know the scene.
     from types import SimpleNamespace
 
-    from tfa_lightning.rollout.protocol import closed_loop_summary
+    from tfa_lightning.report.gorilla import closed_loop_summary
 
     still = np.full((4, 16, 16, 3), 128, np.uint8)
     still[:, 2:5, 3:6] = 250  # a target that does not move

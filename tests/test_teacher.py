@@ -599,10 +599,8 @@ def test_follow_gate_pulls_only_queries_that_do_not_name_their_object(push_datas
     assert 0 < float(((1 - sure) * keep).sum()) < float(keep.sum())
     assert follow(gated, None) == pytest.approx(float((kl * keep * (1 - sure)).sum() / keep.sum()), rel=1e-4)
     assert follow(gated, None) < free  # free: the ungated term from the same start
-    misspelt = LitTeacher({**loss, "follow_gate": "always"}, dm.data_info)
-    misspelt.log = lambda *a, **kw: None
-    with pytest.raises(ValueError, match="model.follow_gate='always'.*use none or unnamed"):
-        misspelt.training_step(batch, 0)
+    with pytest.raises(ValueError, match="model.follow_gate='always'.*use none or unnamed"):  # before any training
+        LitTeacher({**loss, "follow_gate": "always"}, dm.data_info)
 
 
 @pytest.mark.slow

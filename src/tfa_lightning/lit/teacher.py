@@ -83,6 +83,8 @@ class LitTeacher(L.LightningModule):
                              "the dataset was made with another vocabulary: collect it again")
         if model.get("scheduler", "none") not in ("none", "cosine"):
             raise ValueError(f"model.scheduler={model['scheduler']!r} (conf/model/teacher.yaml): use none or cosine")
+        if model.get("follow_gate", "none") not in ("none", "unnamed"):
+            raise ValueError(f"model.follow_gate={model['follow_gate']!r} (conf/model/teacher.yaml): use none or unnamed")
         self.net = build_teacher(model, vocab_size, pretrained=pretrained,
                                  content_tokens=tuple(i + 1 for i in CONTENT_INDEX))  # token id = VOCAB index + 1
         self.mask_options: dict[str, Any] = dict(model.get("mask") or {})
@@ -159,16 +161,13 @@ class LitTeacher(L.LightningModule):
                 # The attention follows the detector: to the regions that say all the query's content
                 # words. Its gradient (p - q) reaches every region, also those p has left: no lock-in.
                 p, bow, keep = out.p[:, None], batch["bow"][:, None], torch.ones(n, 1, device=phi.device)
+                logits = out.word_logits[:, None]
                 if neg is not None and "pos_weight" in batch:  # the scene's other objects too
                     p, bow = torch.cat([p, neg.p], 1), torch.cat([bow, batch["pos_target"]], 1)
                     keep = torch.cat([keep, batch["pos_weight"][..., 0]], 1)
-                gate = m.get("follow_gate", "none")
-                if gate not in ("none", "unnamed"):
-                    raise ValueError(f"model.follow_gate={gate!r} (conf/model/teacher.yaml): use none or unnamed")
+                    logits = torch.cat([logits, neg.word_logits], 1)
                 weight = keep
-                if gate == "unnamed":  # only queries that do not yet name their object: the found keep their peak
-                    logits = out.word_logits[:, None] if p.shape[1] == 1 else \
-                        torch.cat([out.word_logits[:, None], neg.word_logits], 1)
+                if m.get("follow_gate", "none") == "unnamed":  # only queries that do not yet name their object
                     weight = keep * self._unnamed(logits, bow)  # still a mean over all queries: ~0 once all are found
                 follow = (self._follow(p, bow, r, float(m.get("follow_temperature", 1.0))) * weight).sum() \
                     / keep.sum().clamp_min(1.0)

@@ -61,6 +61,22 @@ def closed_loop_reconstruction(frames: np.ndarray, masked: np.ndarray | None, x_
     return {**out, "frames": len(frames)}
 
 
+def closed_loop_summary(shown: Sequence, masked: Mapping[int, np.ndarray]) -> dict:
+    """For episodes kept with x', m' (``rollout.runner.EpisodeResult``) and their teacher's masked frames by
+    seed: :func:`closed_loop_reconstruction` over the frames of every kept episode together (``all_frames``:
+    as on validation windows, the fixed spot and the mean frame are those of frames from many scenes; within
+    one episode they would know the scene), and of each episode alone."""
+    def joined(i: int) -> np.ndarray | None:
+        parts = [r.reconstructions[i] for r in shown]
+        return None if any(a is None for a in parts) else np.concatenate(parts)
+
+    frames = np.concatenate([r.frames for r in shown])
+    return {"all_frames": closed_loop_reconstruction(frames, np.concatenate([masked[r.seed] for r in shown]),
+                                                     joined(0), joined(1)),
+            "episodes": [{"seed": r.seed, "command": r.command, "disturbed": bool(r.disturbances),
+                          **closed_loop_reconstruction(r.frames, masked[r.seed], *r.reconstructions)} for r in shown]}
+
+
 def image_rows(
     rows: Mapping[str, np.ndarray],
     path: str | Path,
@@ -131,7 +147,8 @@ def gorilla_figure(result, path: str | Path, n_columns: int = 8, masked: np.ndar
     if share is not None and share["disturbance_pixels"]:
         title += f"\nx' rebuilds {share['disturbance']:.0%} of the disturbance's pixels, {share['elsewhere']:.0%} elsewhere"
     if placed is not None:
-        title += f"\nm' {placed['m_centroid_px']:.1f} px from m's target (a fixed spot: {placed['m_centroid_px_mean']:.1f})"
+        title += (f"\nm' {placed['m_centroid_px']:.1f} px from m's target (this episode's own mean spot: "
+                  f"{placed['m_centroid_px_mean']:.1f})")
     path = Path(path)
     with atomic_path(path.with_suffix(".npz")) as tmp:  # for the side-by-side figure of two methods
         np.savez_compressed(tmp, steps=steps, in_view=np.array(in_view), **{f"row_{k}": v for k, v in rows.items()},

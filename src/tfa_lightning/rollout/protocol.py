@@ -25,7 +25,7 @@ from tfa_lightning.core.commands import Command, parse_command
 from tfa_lightning.core.files import write_json_atomic
 from tfa_lightning.core.video import write_video
 from tfa_lightning.report import tables
-from tfa_lightning.report.gorilla import closed_loop_reconstruction, gorilla_figure
+from tfa_lightning.report.gorilla import closed_loop_summary, gorilla_figure
 from tfa_lightning.rollout.evaluate import evaluate
 from tfa_lightning.rollout.policies import policy_model
 from tfa_lightning.sim.disturbances import Disturbances
@@ -142,21 +142,6 @@ def closed_loop_masks(shown: list, teacher: str | Path) -> dict[int, np.ndarray]
 
     net = load_teacher(teacher)
     return {r.seed: masked_frames(r.frames, frame_masks(net, r.frames, parse_command(r.command))) for r in shown}
-
-
-def closed_loop_summary(shown: list, masked: dict[int, np.ndarray]) -> dict[str, Any]:
-    """``report.gorilla.closed_loop_reconstruction`` over the frames of every kept episode together (``all_frames``:
-    as on validation windows, the fixed spot and the mean frame are those of frames from many scenes; within
-    one episode they would know the scene), and of each episode alone."""
-    def joined(i: int) -> np.ndarray | None:
-        parts = [r.reconstructions[i] for r in shown]
-        return None if any(a is None for a in parts) else np.concatenate(parts)
-
-    frames = np.concatenate([r.frames for r in shown])
-    return {"all_frames": closed_loop_reconstruction(frames, np.concatenate([masked[r.seed] for r in shown]),
-                                                     joined(0), joined(1)),
-            "episodes": [{"seed": r.seed, "command": r.command, "disturbed": bool(r.disturbances),
-                          **closed_loop_reconstruction(r.frames, masked[r.seed], *r.reconstructions)} for r in shown]}
 
 
 def overall_rate(payload: dict[str, Any], protocol: str = "benign") -> float:
