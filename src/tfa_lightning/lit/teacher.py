@@ -35,7 +35,9 @@ loss alone) leave looking at the named object as the only way to a low loss:
   target, the detector fires on a halo around the objects). ``follow_gate=unnamed`` weighs it per query by
   1 - how surely the query names its least sure content word: a query locked on a spot that names nothing
   (task=all: the dumbbell and the blue ring on the gripper at seed 1, while the detector had them) is pulled
-  to the detector's regions, and a query that found its object keeps its peak.
+  to the detector's regions, and a query that found its object keeps its peak. ``until_named``: weight 1
+  while that word's probability is under 0.5 and 0 after: the soft gate's remainder (0.1 on a query 0.9 sure)
+  may keep spreading found peaks over the detector's halo (a guess at session 20's seed 1, push red bowl).
 
 All weights 0 is the paper's loss.
 
@@ -64,6 +66,7 @@ from tfa_lightning.models.mask import apply_mask, teacher_mask
 from tfa_lightning.models.teacher import TeacherOutput, build_teacher
 
 QUERY_KEYS = ("neg_tokens", "neg_target", "neg_weight", "pos_target", "pos_weight")  # [B, N, ...]: one row per query
+FOLLOW_GATES = ("none", "unnamed", "until_named")  # model.follow_gate
 N_EXAMPLES = 8  # frames shown in the validation figure, from distinct episodes
 
 
@@ -83,8 +86,9 @@ class LitTeacher(L.LightningModule):
                              "the dataset was made with another vocabulary: collect it again")
         if model.get("scheduler", "none") not in ("none", "cosine"):
             raise ValueError(f"model.scheduler={model['scheduler']!r} (conf/model/teacher.yaml): use none or cosine")
-        if model.get("follow_gate", "none") not in ("none", "unnamed"):
-            raise ValueError(f"model.follow_gate={model['follow_gate']!r} (conf/model/teacher.yaml): use none or unnamed")
+        if model.get("follow_gate", "none") not in FOLLOW_GATES:
+            raise ValueError(f"model.follow_gate={model['follow_gate']!r} (conf/model/teacher.yaml): use one of "
+                             f"{', '.join(FOLLOW_GATES)}")
         self.net = build_teacher(model, vocab_size, pretrained=pretrained,
                                  content_tokens=tuple(i + 1 for i in CONTENT_INDEX))  # token id = VOCAB index + 1
         self.mask_options: dict[str, Any] = dict(model.get("mask") or {})
@@ -104,13 +108,10 @@ class LitTeacher(L.LightningModule):
     def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
         n = len(batch["frame"])
         phi, grid = self.net.backbone(batch["frame"])
-        out = self.net.attend(phi, grid, batch["tokens"])
-        loss = F.binary_cross_entropy_with_logits(out.word_logits, batch["bow"])  # the paper's loss
-        self.log("train/loss_words", loss, batch_size=n)
         weight = float(self.hparams["model"].get("absent_weight", 0.0))
         present_weight = float(self.hparams["model"].get("present_weight", 0.0))
-        neg = None
-        if weight > 0 or present_weight > 0:
+        queries = weight > 0 or present_weight > 0
+        if queries:
             # The same frames asked for every command of the dataset: objects that are not there
             # must stay silent, objects that are (the commanded one and its rivals) must be named.
             k = self.hparams["model"].get("queries_per_step")
@@ -119,7 +120,16 @@ class LitTeacher(L.LightningModule):
                 # the attention over every region, and task=all has 10, so all of them would take 2.5x push's time
                 pick = torch.randperm(batch["neg_tokens"].shape[1], device=phi.device)[: int(k)]
                 batch = {**batch, **{key: batch[key][:, pick] for key in QUERY_KEYS}}
-            neg = self.net.attend(phi, grid, batch["neg_tokens"])  # [B, N, |V|]
+            # The command and the N queries in one attention pass: the command is one of them, and the
+            # pass attends each distinct query of a frame once (models.teacher.Teacher.attend)
+            both = self.net.attend(phi, grid, torch.cat([batch["tokens"][:, None], batch["neg_tokens"]], 1))
+            out = TeacherOutput(p=both.p[:, 0], grid=grid, word_logits=both.word_logits[:, 0])
+            neg = TeacherOutput(p=both.p[:, 1:], grid=grid, word_logits=both.word_logits[:, 1:])  # [B, N, ...]
+        else:
+            out, neg = self.net.attend(phi, grid, batch["tokens"]), None
+        loss = F.binary_cross_entropy_with_logits(out.word_logits, batch["bow"])  # the paper's loss
+        self.log("train/loss_words", loss, batch_size=n)
+        if queries:
             for name, w_term, target, w in (("absent", weight, batch["neg_target"], batch["neg_weight"]),
                                             ("present", present_weight, batch.get("pos_target"), batch.get("pos_weight"))):
                 if w_term > 0:
@@ -167,8 +177,10 @@ class LitTeacher(L.LightningModule):
                     keep = torch.cat([keep, batch["pos_weight"][..., 0]], 1)
                     logits = torch.cat([logits, neg.word_logits], 1)
                 weight = keep
-                if m.get("follow_gate", "none") == "unnamed":  # only queries that do not yet name their object
-                    weight = keep * self._unnamed(logits, bow)  # still a mean over all queries: ~0 once all are found
+                gate = m.get("follow_gate", "none")
+                if gate != "none":  # only queries that do not yet name their object
+                    weight = keep * self._unnamed(logits, bow, gate == "until_named")  # still a mean over all
+                    # queries: ~0 once all are found
                 follow = (self._follow(p, bow, r, float(m.get("follow_temperature", 1.0))) * weight).sum() \
                     / keep.sum().clamp_min(1.0)
                 self.log("train/loss_follow", follow, batch_size=n)
@@ -190,12 +202,13 @@ class LitTeacher(L.LightningModule):
         kl = (q * (q.clamp_min(1e-12).log() - p.clamp_min(1e-12).log())).sum(-1)
         return (kl * keep).sum() / keep.sum().clamp_min(1.0)
 
-    def _unnamed(self, word_logits: Tensor, bow: Tensor) -> Tensor:
+    def _unnamed(self, word_logits: Tensor, bow: Tensor, hard: bool = False) -> Tensor:
         """1 - how surely a query [B, Q] names its least sure colour or object word (gradient stopped): ~0 for a
-        query that found its object, ~1 for one stuck on a spot that says none of them (the gripper)."""
+        query that found its object, ~1 for one stuck on a spot that says none of them (the gripper).
+        ``hard``: 1 while that word's probability is under 0.5, else 0, so a found query pays nothing at all."""
         content = bow * self._content.to(bow)
         sure = torch.where(content > 0, torch.sigmoid(word_logits), torch.ones_like(word_logits)).amin(-1)
-        return (1.0 - sure).detach()
+        return ((sure < 0.5).to(sure) if hard else 1.0 - sure).detach()
 
     def _follow(self, p: Tensor, bow: Tensor, r: Tensor, temperature: float) -> Tensor:
         """KL(q || p) [B, Q] for attention p [B, Q, k] and queries' words ``bow`` [B, Q, |V|], where q is

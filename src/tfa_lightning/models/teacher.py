@@ -58,12 +58,18 @@ class Teacher(nn.Module):
         self.detector = (nn.Sequential(nn.Linear(d_phi, d_tau), nn.ReLU(inplace=True), nn.Linear(d_tau, vocab_size))
                          if detector else None)
 
+    def query_words(self, tokens: Tensor) -> Tensor:
+        """The tokens the query reads (``query_tokens``; all of them for the paper's sentence query), in
+        their order, padding last: two commands whose query words are equal ask the same query."""
+        if self.query_keep is None:
+            return tokens
+        keep = self.query_keep[tokens]
+        order = torch.argsort((~keep).to(torch.int8), dim=-1, stable=True)
+        return torch.where(keep, tokens, PAD).gather(-1, order)
+
     def encode_command(self, tokens: Tensor) -> Tensor:
         """u: the LSTM's hidden state after each command's last (non-padding) word it reads (``query_tokens``)."""
-        if self.query_keep is not None:  # drop the words the query does not read, keep the order (padding last)
-            keep = self.query_keep[tokens]
-            order = torch.argsort((~keep).to(torch.int8), dim=1, stable=True)
-            tokens = torch.where(keep, tokens, PAD).gather(1, order)
+        tokens = self.query_words(tokens)
         lengths = (tokens != PAD).sum(1)
         if bool((lengths == 0).any()):
             raise ValueError("a command has no tokens (all padding); tokens must come from commands.tokenize")
@@ -77,15 +83,34 @@ class Teacher(nn.Module):
 
     def attend(self, phi: Tensor, grid: tuple[int, int], tokens: Tensor) -> TeacherOutput:
         """Attention and words for visual features ``phi`` [B, k, d_phi] and commands ``tokens`` [B, L],
-        or several commands per frame [B, Q, L] (outputs then [B, Q, ...]; W_f(phi) is shared)."""
-        many = tokens.dim() == 3
-        q = tokens.shape[1] if many else 1
-        u = self.encode_command(tokens.flatten(0, 1) if many else tokens).view(len(phi), q, -1)  # [B, Q, d_h]
-        psi = torch.tanh(self.W_f(phi).unsqueeze(1) + self.W_u(u).unsqueeze(2))  # [B, Q, k, d_psi]
-        p = torch.softmax(self.W_p(psi).squeeze(-1), dim=-1)  # [B, Q, k]
-        pooled = torch.einsum("bqk,bkd->bqd", p, phi)
-        out = TeacherOutput(p=p, grid=grid, word_logits=self.tau(pooled))
-        return out if many else TeacherOutput(p=p[:, 0], grid=grid, word_logits=out.word_logits[:, 0])
+        or several commands per frame [B, Q, L] (outputs then [B, Q, ...]; W_f(phi) is shared).
+
+        With several, a frame's queries that read the same words (the content query's "pick up" and "push
+        the white plate"; a command asked twice) are attended once and the result shared: psi [B, Q, k, d_psi]
+        is most of a teacher step's time. The outputs, and so the gradients, are the same as without."""
+        if tokens.dim() == 2:
+            out = self.attend(phi, grid, tokens[:, None])
+            return TeacherOutput(p=out.p[:, 0], grid=grid, word_logits=out.word_logits[:, 0])
+        pick, back = distinct_queries(self.query_words(tokens))
+        tokens = tokens.gather(1, pick[..., None].expand(-1, -1, tokens.shape[-1]))  # [B, U, L]
+        u = self.encode_command(tokens.flatten(0, 1)).view(len(phi), tokens.shape[1], -1)  # [B, U, d_h]
+        psi = torch.tanh(self.W_f(phi).unsqueeze(1) + self.W_u(u).unsqueeze(2))  # [B, U, k, d_psi]
+        p = torch.softmax(self.W_p(psi).squeeze(-1), dim=-1)  # [B, U, k]
+        words = self.tau(torch.einsum("bqk,bkd->bqd", p, phi))
+        return TeacherOutput(p=p.gather(1, back[..., None].expand(-1, -1, p.shape[-1])), grid=grid,
+                             word_logits=words.gather(1, back[..., None].expand(-1, -1, words.shape[-1])))
+
+
+def distinct_queries(words: Tensor) -> tuple[Tensor, Tensor]:
+    """For query words [B, Q, L]: ``pick`` [B, U], the positions of each frame's distinct queries (first
+    occurrences, in order; frames with fewer than U repeat one), and ``back`` [B, Q], each query's index
+    among them, so ``distinct.gather(1, back)`` restores the Q queries."""
+    same = (words[:, :, None] == words[:, None]).all(-1)  # [B, Q, Q]
+    first = same.to(torch.int8).argmax(-1)  # [B, Q]: the first query asking the same words
+    distinct = first == torch.arange(words.shape[1], device=words.device)
+    rank = distinct.long().cumsum(1) - 1
+    pick = torch.argsort((~distinct).to(torch.int8), dim=1, stable=True)[:, : int(distinct.sum(1).max())]
+    return pick, rank.gather(1, first)
 
 
 def build_teacher(model: dict, vocab_size: int, pretrained: bool = True,
