@@ -20,7 +20,7 @@ from tfa_lightning.lit.teacher import QUERY_KEYS, LitTeacher, load_teacher
 from tfa_lightning.models.attention_metrics import attention_on_target, mask_share, uniform_on_target, word_retrieval
 from tfa_lightning.models.backbones import RegionBackbone, VGG19Backbone, vgg19_features
 from tfa_lightning.models.mask import apply_mask, teacher_mask
-from tfa_lightning.models.teacher import build_teacher
+from tfa_lightning.models.teacher import build_teacher, distinct_queries
 
 # The model config at test size (conf/model/teacher.yaml's keys) with the paper's loss alone;
 # test_the_default_loss_... trains with the default's extra terms.
@@ -559,6 +559,46 @@ def test_content_query_reads_only_the_colour_and_object_words():
     assert LitTeacher({**MODEL, "query": "content"}, INFO).net.query_keep.sum() == len(CONTENT_INDEX)
 
 
+def test_a_frames_queries_that_read_the_same_words_are_attended_once_with_the_same_outputs_and_gradients():
+    """Teacher.attend with several queries per frame attends each distinct one once (the content query's pick
+    and push twins, a command asked again among the N queries) and shares the result: the outputs and the
+    gradients equal attending each query on its own; distinct_queries restores every frame's Q queries."""
+    content = tuple(i + 1 for i in CONTENT_INDEX)
+    frame, _ = _inputs(3)
+    names = ["pick up the white plate", "push the white plate from left to right", "pick up the red bowl",
+             "push the red bowl from left to right", "pick up the blue ring", "pick up the white plate"]
+    rows = torch.from_numpy(np.stack([parse_command(c).tokens() for c in names]))
+    tokens = torch.stack([rows, rows.flip(0), rows[[2, 2, 2, 2, 2, 2]]])  # [3, 6, L]
+    for query, distinct in (("content", [3, 3, 1]), ("sentence", [5, 5, 1])):
+        torch.manual_seed(0)
+        net = build_teacher({**MODEL, "query": query}, len(VOCAB), content_tokens=content)
+        pick, back = distinct_queries(net.query_words(tokens))
+        assert [len(set(b.tolist())) for b in back] == distinct and pick.shape == (3, max(distinct))
+        words = net.query_words(tokens)
+        assert torch.equal(words.gather(1, pick[..., None].expand(-1, -1, words.shape[-1]))
+                           .gather(1, back[..., None].expand(-1, -1, words.shape[-1])), words)
+        grads = []
+        for together in (True, False):
+            net.zero_grad()
+            phi, grid = net.backbone(frame)
+            if together:
+                out = net.attend(phi, grid, tokens)
+                p, logits = out.p, out.word_logits
+            else:  # one query at a time: nothing to share
+                each = [net.attend(phi, grid, tokens[:, q]) for q in range(tokens.shape[1])]
+                p, logits = torch.stack([o.p for o in each], 1), torch.stack([o.word_logits for o in each], 1)
+            (logits.sigmoid().square().sum() + (p * torch.arange(p.shape[-1])).sum()).backward()
+            grads.append({k: v.grad.clone() for k, v in net.named_parameters() if v.grad is not None})
+            if together:
+                first = (p.detach(), logits.detach())
+        torch.testing.assert_close(first[0], p.detach())
+        torch.testing.assert_close(first[1], logits.detach())
+        assert grads[0].keys() == grads[1].keys()
+        scale = max(float(g.abs().max()) for g in grads[1].values())  # a conv bias before BatchNorm gets ~0
+        for k in grads[0]:
+            torch.testing.assert_close(grads[0][k], grads[1][k], rtol=1e-4, atol=1e-5 * scale, msg=k)
+
+
 def test_follow_gate_pulls_only_queries_that_do_not_name_their_object(push_dataset):
     """follow_gate=unnamed weighs each query's follow term by 1 - how surely it names its least sure colour or
     object word: the ungated term when no query names its words, ~0 when all do (a found peak is left alone),
@@ -599,7 +639,12 @@ def test_follow_gate_pulls_only_queries_that_do_not_name_their_object(push_datas
     assert 0 < float(((1 - sure) * keep).sum()) < float(keep.sum())
     assert follow(gated, None) == pytest.approx(float((kl * keep * (1 - sure)).sum() / keep.sum()), rel=1e-4)
     assert follow(gated, None) < free  # free: the ungated term from the same start
-    with pytest.raises(ValueError, match="model.follow_gate='always'.*use none or unnamed"):  # before any training
+    hard = LitTeacher({**loss, "follow_gate": "until_named"}, dm.data_info).eval()
+    hard.load_state_dict(start)  # until_named: weight 1 while the least sure content word is under 0.5, then 0
+    assert 0 < float(((sure < 0.5) * keep).sum()) < float(keep.sum())  # some queries follow, some do not
+    assert follow(hard, None) == pytest.approx(float((kl * keep * (sure < 0.5)).sum() / keep.sum()), rel=1e-4)
+    assert follow(hard, -30.0) == pytest.approx(follow(module, -30.0), rel=1e-4) and follow(hard, 30.0) == 0.0
+    with pytest.raises(ValueError, match="model.follow_gate='always'.*use one of none, unnamed, until_named"):
         LitTeacher({**loss, "follow_gate": "always"}, dm.data_info)
 
 
