@@ -3,6 +3,7 @@
     python benchmarks/bench_teacher.py              # the measurement (scale=cpu, conf/model/teacher.yaml)
     python benchmarks/bench_teacher.py --quick      # smoke run (scale=tiny)
     python benchmarks/bench_teacher.py --task all --vs region_context=4   # also: a variant's step / the default's
+    python benchmarks/bench_teacher.py --task all --unshared   # also: the step attending every query / the default's
 
 On a small dataset of ``--task`` (push by default) collected with ``collect_dataset`` (the scale's frames). Like
 with like: the loader is the frames DataModule as train.py builds it for the teacher
@@ -18,12 +19,16 @@ round measures the four sides, the order reversed every other round; the ratios 
 load: how many times faster the loader is; build / forward: the cost around the network)
 are taken per round; medians with min/max and IQR are reported. ``--vs KEY=VALUE...`` adds a fifth
 side: the step of a teacher whose config differs in those keys, on the same batches with its own
-optimizer, and the ratio variant step / default step. Last line: JSON.
+optimizer, and the ratio variant step / default step. ``--unshared`` adds the step of the same teacher (its
+own copy and optimizer, the same batches) with every query of a frame attended, as before session 21, where
+the default attends each distinct query once (``models.teacher.distinct_queries``); ratio default / unshared.
+Last line: JSON.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import shutil
 import tempfile
 import time
@@ -41,6 +46,7 @@ from tfa_lightning.data.manifest import read_manifest
 from tfa_lightning.lit.datamodule import EpisodeDataModule
 from tfa_lightning.lit.mask_cache import build_mask_cache
 from tfa_lightning.lit.teacher import LitTeacher, load_teacher
+from tfa_lightning.models import teacher as teacher_net
 from tfa_lightning.pipeline import plain
 from tfa_lightning.rollout.collect import collect_dataset
 
@@ -59,6 +65,9 @@ def main() -> None:
     ap.add_argument("--task", default="push", help="the data collected: push, pick or all (default push)")
     ap.add_argument("--vs", nargs="+", default=[], metavar="KEY=VALUE",
                     help="also time a teacher with these conf/model/teacher.yaml keys changed, e.g. region_context=4")
+    ap.add_argument("--unshared", action="store_true",
+                    help="also time the step with every query of a frame attended (no sharing of queries that read "
+                         "the same words: the teacher before session 21)")
     args = ap.parse_args()
     q = args.quick
     scale = args.scale or ("tiny" if q else "cpu")
@@ -143,6 +152,16 @@ def main() -> None:
         if other is not None:
             step(batches[0], other, other_opt)
             sides["step_vs"] = lambda: time_steps(other, other_opt)
+        if args.unshared:
+            unshared, unshared_opt = build(model)
+            with every_query():
+                step(batches[0], unshared, unshared_opt)
+
+            def time_unshared() -> dict:
+                with every_query():
+                    return time_steps(unshared, unshared_opt)
+
+            sides["unshared"] = time_unshared
         runs, orders = paired_rounds(sides, rounds, lambda r, name, v: f"{name:7s}: " + (
             f"{1e3 * v['per_batch']:8.1f} ms per batch of {bs}" if "per_batch" in v else f"{v['seconds']:6.2f} s"))
     frames = sum(lengths)
@@ -160,6 +179,10 @@ def main() -> None:
     if args.vs:
         vs_x = spread([v["per_batch"] / s["per_batch"] for v, s in zip(runs["step_vs"], runs["step"])])
         print(ratio_line(f"step with {' '.join(args.vs)} / default step", vs_x))
+    shared_x = None
+    if args.unshared:
+        shared_x = spread([s["per_batch"] / u["per_batch"] for s, u in zip(runs["step"], runs["unshared"])])
+        print(ratio_line("default step / step attending every query (before session 21)", shared_x, "< 1"))
     finish({
         "benchmark": "teacher", "quick": q, "scale": scale, "image_size": size, "batch_size": bs, "grid": model["grid"],
         "threads": torch.get_num_threads(), "steps": steps, "rounds": rounds, "order": orders, "episodes": len(lengths),
@@ -170,8 +193,25 @@ def main() -> None:
         "ratio_build": {"what": "mask-cache build / bare teacher forward", **build_x},
         "task": args.task, **({"ratio_vs": {"what": f"step with {' '.join(args.vs)} / default step", **vs_x}}
                               if vs_x else {}),
+        **({"ratio_shared": {"what": "default step / step attending every query", **shared_x}} if shared_x else {}),
         "target": {"min": 1.0}, "meets_target": loader_x["median"] > 1.0,
     }, before, started)  # fmt: skip
+
+
+@contextlib.contextmanager
+def every_query():
+    """Teacher.attend attends every query of a frame (none shared), as the teacher did before session 21."""
+    shared = teacher_net.distinct_queries
+
+    def each(words: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        q = torch.arange(words.shape[1], device=words.device).expand(words.shape[0], -1)
+        return q, q
+
+    teacher_net.distinct_queries = each
+    try:
+        yield
+    finally:
+        teacher_net.distinct_queries = shared
 
 
 if __name__ == "__main__":

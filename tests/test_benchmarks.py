@@ -71,11 +71,14 @@ def test_memory_format_sides_give_the_same_losses_and_a_ratio():
 
 @pytest.mark.slow
 def test_teacher_bench_times_a_variant_on_the_same_batches_and_refuses_unknown_keys():
-    """bench_teacher.py --vs: a fifth side, the step of a teacher with other keys, and its ratio to the default's."""
-    r = _run("bench_teacher.py", "--vs", "region_context=4")
+    """bench_teacher.py --vs: a fifth side, the step of a teacher with other keys, and its ratio to the default's;
+    --unshared: a sixth, the step attending every query of a frame, and the default's ratio to it."""
+    r = _run("bench_teacher.py", "--vs", "region_context=4", "--unshared")
     assert r["ratio_vs"]["what"] == "step with region_context=4 / default step"
     assert len(r["ratio_vs"]["per_round"]) == 2 and r["ratio_vs"]["median"] > 0
-    assert all("step_vs" in order for order in r["order"])
+    assert all("step_vs" in order and "unshared" in order for order in r["order"])
+    assert r["ratio_shared"]["what"] == "default step / step attending every query"
+    assert len(r["ratio_shared"]["per_round"]) == 2 and r["ratio_shared"]["median"] > 0
     bad = subprocess.run([sys.executable, str(BENCH / "bench_teacher.py"), "--quick", "--vs", "region_contxt=4"],
                          capture_output=True, text=True, timeout=600)
     assert bad.returncode == 2 and "--vs region_contxt=4" in bad.stderr and "region_context" in bad.stderr
