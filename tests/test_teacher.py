@@ -639,12 +639,7 @@ def test_follow_gate_pulls_only_queries_that_do_not_name_their_object(push_datas
     assert 0 < float(((1 - sure) * keep).sum()) < float(keep.sum())
     assert follow(gated, None) == pytest.approx(float((kl * keep * (1 - sure)).sum() / keep.sum()), rel=1e-4)
     assert follow(gated, None) < free  # free: the ungated term from the same start
-    hard = LitTeacher({**loss, "follow_gate": "until_named"}, dm.data_info).eval()
-    hard.load_state_dict(start)  # until_named: weight 1 while the least sure content word is under 0.5, then 0
-    assert 0 < float(((sure < 0.5) * keep).sum()) < float(keep.sum())  # some queries follow, some do not
-    assert follow(hard, None) == pytest.approx(float((kl * keep * (sure < 0.5)).sum() / keep.sum()), rel=1e-4)
-    assert follow(hard, -30.0) == pytest.approx(follow(module, -30.0), rel=1e-4) and follow(hard, 30.0) == 0.0
-    with pytest.raises(ValueError, match="model.follow_gate='always'.*use one of none, unnamed, until_named"):
+    with pytest.raises(ValueError, match="model.follow_gate='always'.*use one of none, unnamed"):
         LitTeacher({**loss, "follow_gate": "always"}, dm.data_info)
 
 
@@ -655,7 +650,8 @@ def test_task_all_teacher_learns_to_attend_on_real_episodes(all_dataset, tmp_pat
     each of the ten commands: the loss falls, it names the commands' words, and on the frames it trained on (too
     few scenes to generalise to others) its attention lands on the target far more than a uniform map, and more
     than on a look-alike. With the follow term (the default) it does not at this size: 0.015 on target against
-    0.147 on look-alikes (session 20), so the test leaves it out and says so."""
+    0.147 on look-alikes (session 20); with it and 4 warm-up epochs of the 20 (the cpu scale's share) word
+    retrieval ends at 0.11 (session 21). So the test leaves it out and says so."""
     from conftest import compose_train
     from omegaconf import OmegaConf
 

@@ -43,7 +43,6 @@ follow_weight: ${task.teacher_follow_weight}  # the attention follows the detect
 follow_temperature: ${task.teacher_follow_temperature}
 follow_gate: ${task.teacher_follow_gate}  # none: every query follows; unnamed: weighted by 1 - how surely the query names
                          # its least sure colour / object word, so only queries stuck on a spot that names nothing follow
-                         # until_named: weight 1 while that word's probability is under 0.5, then 0
 lr: 1.0e-3
 weight_decay: 0.0
 scheduler: ${task.teacher_scheduler}  # none: a constant lr (sessions 1-18); cosine: decay to 0 over the epochs, so

@@ -35,9 +35,7 @@ loss alone) leave looking at the named object as the only way to a low loss:
   target, the detector fires on a halo around the objects). ``follow_gate=unnamed`` weighs it per query by
   1 - how surely the query names its least sure content word: a query locked on a spot that names nothing
   (task=all: the dumbbell and the blue ring on the gripper at seed 1, while the detector had them) is pulled
-  to the detector's regions, and a query that found its object keeps its peak. ``until_named``: weight 1
-  while that word's probability is under 0.5 and 0 after: the soft gate's remainder (0.1 on a query 0.9 sure)
-  may keep spreading found peaks over the detector's halo (a guess at session 20's seed 1, push red bowl).
+  to the detector's regions, and a query that found its object keeps its peak.
 
 All weights 0 is the paper's loss.
 
@@ -66,7 +64,7 @@ from tfa_lightning.models.mask import apply_mask, teacher_mask
 from tfa_lightning.models.teacher import TeacherOutput, build_teacher
 
 QUERY_KEYS = ("neg_tokens", "neg_target", "neg_weight", "pos_target", "pos_weight")  # [B, N, ...]: one row per query
-FOLLOW_GATES = ("none", "unnamed", "until_named")  # model.follow_gate
+FOLLOW_GATES = ("none", "unnamed")  # model.follow_gate
 N_EXAMPLES = 8  # frames shown in the validation figure, from distinct episodes
 
 
@@ -177,10 +175,8 @@ class LitTeacher(L.LightningModule):
                     keep = torch.cat([keep, batch["pos_weight"][..., 0]], 1)
                     logits = torch.cat([logits, neg.word_logits], 1)
                 weight = keep
-                gate = m.get("follow_gate", "none")
-                if gate != "none":  # only queries that do not yet name their object
-                    weight = keep * self._unnamed(logits, bow, gate == "until_named")  # still a mean over all
-                    # queries: ~0 once all are found
+                if m.get("follow_gate", "none") == "unnamed":  # only queries that do not yet name their object
+                    weight = keep * self._unnamed(logits, bow)  # still a mean over all queries: ~0 once all are found
                 follow = (self._follow(p, bow, r, float(m.get("follow_temperature", 1.0))) * weight).sum() \
                     / keep.sum().clamp_min(1.0)
                 self.log("train/loss_follow", follow, batch_size=n)
@@ -202,13 +198,12 @@ class LitTeacher(L.LightningModule):
         kl = (q * (q.clamp_min(1e-12).log() - p.clamp_min(1e-12).log())).sum(-1)
         return (kl * keep).sum() / keep.sum().clamp_min(1.0)
 
-    def _unnamed(self, word_logits: Tensor, bow: Tensor, hard: bool = False) -> Tensor:
+    def _unnamed(self, word_logits: Tensor, bow: Tensor) -> Tensor:
         """1 - how surely a query [B, Q] names its least sure colour or object word (gradient stopped): ~0 for a
-        query that found its object, ~1 for one stuck on a spot that says none of them (the gripper).
-        ``hard``: 1 while that word's probability is under 0.5, else 0, so a found query pays nothing at all."""
+        query that found its object, ~1 for one stuck on a spot that says none of them (the gripper)."""
         content = bow * self._content.to(bow)
         sure = torch.where(content > 0, torch.sigmoid(word_logits), torch.ones_like(word_logits)).amin(-1)
-        return ((sure < 0.5).to(sure) if hard else 1.0 - sure).detach()
+        return (1.0 - sure).detach()
 
     def _follow(self, p: Tensor, bow: Tensor, r: Tensor, temperature: float) -> Tensor:
         """KL(q || p) [B, Q] for attention p [B, Q, k] and queries' words ``bow`` [B, Q, |V|], where q is
