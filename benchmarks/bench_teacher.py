@@ -62,7 +62,8 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=None, help="paired rounds (default 4; 2 with --quick)")
     ap.add_argument("--threads", type=int, default=None, help="torch threads (default: the config's; 1 with --quick)")
     ap.add_argument("--quick", action="store_true", help="smoke run: scale=tiny, 1 episode per command, 2 rounds")
-    ap.add_argument("--task", default="push", help="the data collected: push, pick or all (default push)")
+    ap.add_argument("--task", default="push", help="the data collected and the teacher config: push, pick or all "
+                                                   "(default push; conf/task/*.yaml holds each task's teacher settings)")
     ap.add_argument("--vs", nargs="+", default=[], metavar="KEY=VALUE",
                     help="also time a teacher with these conf/model/teacher.yaml keys changed, e.g. region_context=4")
     ap.add_argument("--unshared", action="store_true",
@@ -75,7 +76,7 @@ def main() -> None:
     steps, rounds = args.steps or (3 if q else 10), args.rounds or (2 if q else 4)
     torch.manual_seed(0)
     with tempfile.TemporaryDirectory() as tmp:
-        cfg = train_config([f"scale={scale}"], tmp)
+        cfg = train_config([f"scale={scale}", f"task={args.task}"], tmp)  # the task's teacher (conf/task)
         torch.set_num_threads(args.threads or (1 if q else int(cfg.torch_threads)))
         model = plain(cfg.teacher)
         variant = dict(model)
