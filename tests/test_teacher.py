@@ -643,6 +643,49 @@ def test_follow_gate_pulls_only_queries_that_do_not_name_their_object(push_datas
         LitTeacher({**loss, "follow_gate": "always"}, dm.data_info)
 
 
+def test_mil_balance_weighs_a_words_scenes_with_and_without_it_half_each(push_dataset, tmp_path):
+    """mil_balance=true: per word, the batch's scenes that say it and those that do not weigh half each in the
+    MIL term (the total weight unchanged; a word one side lacks keeps its weights; weight-0 words stay 0), and
+    train/loss_mil is that weighted BCE. Validation logs where the detector's map of each command's words lies."""
+    target = torch.tensor([[1.0, 1.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
+    weight = torch.tensor([[1.0, 1.0, 0.0], [1.0, 1.0, 0.0], [1.0, 1.0, 0.0], [1.0, 1.0, 0.0]])
+    w = LitTeacher._balanced(target, weight)
+    assert w[:, 0].tolist() == pytest.approx([2 / 3, 2 / 3, 2 / 3, 2.0])  # said by 3 of 4: the one without weighs 3x
+    assert w.sum(0).tolist() == pytest.approx(weight.sum(0).tolist())
+    assert w[:, 2].tolist() == [0.0] * 4
+    assert LitTeacher._balanced(torch.ones(4, 3), weight).tolist() == weight.tolist()  # no negatives: unchanged
+
+    torch.manual_seed(0)
+    dm = EpisodeDataModule(push_dataset, mode="frames", batch_size=8, subsample=1)
+    dm.setup()
+    batch = next(iter(dm.train_dataloader()))
+    loss = {**MODEL, "mil_weight": 1.0, "mil_sharpness": 5.0}
+    plain, balanced = LitTeacher(loss, dm.data_info).eval(), LitTeacher({**loss, "mil_balance": True}, dm.data_info).eval()
+    balanced.load_state_dict(plain.state_dict())
+
+    def mil(m: LitTeacher) -> float:
+        logged: dict[str, float] = {}
+        m.log = lambda name, value, **kw: logged.__setitem__(name, float(value))
+        with torch.no_grad():
+            m.training_step(batch, 0)
+        del m.log  # Lightning's own again
+        return logged["train/loss_mil"]
+
+    with torch.no_grad():
+        r = balanced.net.detector(balanced.net.backbone(batch["frame"])[0])
+        bag = (torch.logsumexp(5.0 * r, dim=1) - np.log(r.shape[1])) / 5.0
+        bce = torch.nn.functional.binary_cross_entropy_with_logits(bag, batch["scene_words"], reduction="none")
+        w = LitTeacher._balanced(batch["scene_words"], batch["scene_words_weight"])
+    assert not torch.equal(w, batch["scene_words_weight"])  # the batch has words most of its scenes say
+    assert mil(balanced) == pytest.approx(float((bce * w).sum() / w.sum()), rel=1e-5)
+    assert mil(balanced) != pytest.approx(mil(plain), rel=1e-3)
+    trainer = L.Trainer(accelerator="cpu", logger=False, enable_progress_bar=False, enable_model_summary=False,
+                        default_root_dir=str(tmp_path))
+    metrics = trainer.validate(balanced, datamodule=dm, verbose=False)[0]
+    assert 0 < float(metrics["val/detector_on_target"]) < 1
+    assert {f"val/detector_on_target/{c.name}" for c in commands_for_task("push")} <= set(metrics)
+
+
 @pytest.mark.slow
 def test_task_all_teacher_learns_to_attend_on_real_episodes(all_dataset, tmp_path):
     """The teacher config train.py composes for task=all (its loss terms, query, context and schedule: conf/model/

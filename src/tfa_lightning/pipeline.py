@@ -49,7 +49,8 @@ def config_hash(*parts: Any) -> str:
 # Teacher config keys added after teachers were cached, each with the value at which it trains the teacher
 # trained before the key existed. At that value a key stays out of the cache key, so adding an option does
 # not retrain (or orphan) every cached teacher.
-TEACHER_KEYS_ADDED = {"scheduler": "none", "agree_weight": 0.0, "query": "sentence", "follow_gate": "none"}
+TEACHER_KEYS_ADDED = {"scheduler": "none", "agree_weight": 0.0, "query": "sentence", "follow_gate": "none",
+                      "mil_balance": False}
 
 
 def teacher_key(teacher: Any, manifest_hash: str) -> str:

@@ -161,6 +161,8 @@ class LitTeacher(L.LightningModule):
                 s = float(m.get("mil_sharpness", 5.0))
                 bag = (torch.logsumexp(s * r, dim=1) - math.log(r.shape[1])) / s
                 w = batch["scene_words_weight"]
+                if m.get("mil_balance", False):  # a word most scenes say ("white") learns from its few negatives too
+                    w = self._balanced(batch["scene_words"], w)
                 mil = (F.binary_cross_entropy_with_logits(bag, batch["scene_words"], reduction="none") * w).sum() \
                     / w.sum().clamp_min(1.0)
                 self.log("train/loss_mil", mil, batch_size=n)
@@ -198,6 +200,18 @@ class LitTeacher(L.LightningModule):
         kl = (q * (q.clamp_min(1e-12).log() - p.clamp_min(1e-12).log())).sum(-1)
         return (kl * keep).sum() / keep.sum().clamp_min(1.0)
 
+    @staticmethod
+    def _balanced(target: Tensor, weight: Tensor) -> Tensor:
+        """MIL weights [B, |V|] for scene words ``target`` [B, |V|] in which, per word, the batch's scenes that
+        say it and those that do not weigh half each (same total): "white" (plate, towel, QR box) is said by 86% of
+        task=all's scenes, so unbalanced, the white gripper answers it and its few negatives barely count.
+        A word that only one side of the batch has keeps its weights."""
+        pos, neg = (weight * target).sum(0), (weight * (1 - target)).sum(0)
+        both = (pos > 0) & (neg > 0)
+        half = 0.5 * (pos + neg)
+        scale = torch.where(target > 0, half / pos.clamp_min(1e-12), half / neg.clamp_min(1e-12))
+        return weight * torch.where(both, scale, torch.ones_like(scale))
+
     def _unnamed(self, word_logits: Tensor, bow: Tensor) -> Tensor:
         """1 - how surely a query [B, Q] names its least sure colour or object word (gradient stopped): ~0 for a
         query that found its object, ~1 for one stuck on a spot that says none of them (the gripper)."""
@@ -209,13 +223,19 @@ class LitTeacher(L.LightningModule):
         """KL(q || p) [B, Q] for attention p [B, Q, k] and queries' words ``bow`` [B, Q, |V|], where q is
         the softmax over regions of how surely each region's own words ``r`` [B, k, |V|] are the
         query's colour and object words (a red distractor says "red" but not "bowl")."""
-        content = bow * self._content.to(bow)
-        score = torch.einsum("bkv,bqv->bqk", F.logsigmoid(r), content)
-        q = torch.softmax(score / temperature, dim=-1).detach()
+        q = self._follow_target(bow, r, temperature).detach()
         return (q * (q.clamp_min(1e-12).log() - p.clamp_min(1e-12).log())).sum(-1)
 
+    def _follow_target(self, bow: Tensor, r: Tensor, temperature: float) -> Tensor:
+        """q [B, Q, k]: the softmax over regions of how surely each region's words ``r`` [B, k, |V|] are the
+        colour and object words of the queries ``bow`` [B, Q, |V|]."""
+        content = bow * self._content.to(bow)
+        score = torch.einsum("bkv,bqv->bqk", F.logsigmoid(r), content)
+        return torch.softmax(score / temperature, dim=-1)
+
     def validation_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
-        out = self.net(batch["frame"], batch["tokens"])
+        phi, grid = self.net.backbone(batch["frame"])
+        out = self.net.attend(phi, grid, batch["tokens"])
         n = len(batch["frame"])
         self.log("val/loss", F.binary_cross_entropy_with_logits(out.word_logits, batch["bow"]), batch_size=n,
                  prog_bar=True)
@@ -223,6 +243,13 @@ class LitTeacher(L.LightningModule):
         self._accumulate("val/attention_on_target", on_target)
         for c in batch["command"].unique().tolist():  # per command: a mean can hide one never found
             self._accumulate(f"val/attention_on_target/{COMMANDS[c].name}", on_target[batch["command"] == c])
+        if self.net.detector is not None:  # where the follow term would pull this command's attention
+            q = self._follow_target(batch["bow"][:, None], self.net.detector(phi),
+                                    float(self.hparams["model"].get("follow_temperature", 1.0)))[:, 0]
+            on_q = attention_on_target(q, grid, batch["target_mask"])
+            self._accumulate("val/detector_on_target", on_q)  # the follow term is only as right as this
+            for c in batch["command"].unique().tolist():
+                self._accumulate(f"val/detector_on_target/{COMMANDS[c].name}", on_q[batch["command"] == c])
         self._accumulate("val/attention_uniform", uniform_on_target(batch["target_mask"]))
         self._accumulate("val/attention_on_lookalike", attention_on_target(out.p, out.grid, batch["lookalike_mask"]))
         self._accumulate("val/word_retrieval", word_retrieval(out.word_logits, batch["bow"], CONTENT_INDEX).float())
