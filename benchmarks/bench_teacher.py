@@ -4,6 +4,7 @@
     python benchmarks/bench_teacher.py --quick      # smoke run (scale=tiny)
     python benchmarks/bench_teacher.py --task all --vs region_context=4   # also: a variant's step / the default's
     python benchmarks/bench_teacher.py --task all --unshared   # also: the step attending every query / the default's
+    python benchmarks/bench_teacher.py --task all --profile 10   # also: torch.profiler's table of 10 default steps
 
 On a small dataset of ``--task`` (push by default) collected with ``collect_dataset`` (the scale's frames). Like
 with like: the loader is the frames DataModule as train.py builds it for the teacher
@@ -69,6 +70,9 @@ def main() -> None:
     ap.add_argument("--unshared", action="store_true",
                     help="also time the step with every query of a frame attended (no sharing of queries that read "
                          "the same words: the teacher before session 21)")
+    ap.add_argument("--profile", type=int, default=0, metavar="N",
+                    help="after the rounds, profile N default steps (torch.profiler): the ops by self CPU time and "
+                         "the share of convolutions (the backbone) in them")
     args = ap.parse_args()
     q = args.quick
     scale = args.scale or ("tiny" if q else "cpu")
@@ -165,6 +169,8 @@ def main() -> None:
             sides["unshared"] = time_unshared
         runs, orders = paired_rounds(sides, rounds, lambda r, name, v: f"{name:7s}: " + (
             f"{1e3 * v['per_batch']:8.1f} ms per batch of {bs}" if "per_batch" in v else f"{v['seconds']:6.2f} s"))
+        conv_share = profile_steps([batches[i % len(batches)] for i in range(args.profile)], step) \
+            if args.profile else None
     frames = sum(lengths)
     loader_x = spread([s["per_batch"] / ld["per_batch"] for s, ld in zip(runs["step"], runs["load"])])
     build_x = spread([b["seconds"] / f["seconds"] for b, f in zip(runs["build"], runs["forward"])])
@@ -195,6 +201,7 @@ def main() -> None:
         "task": args.task, **({"ratio_vs": {"what": f"step with {' '.join(args.vs)} / default step", **vs_x}}
                               if vs_x else {}),
         **({"ratio_shared": {"what": "default step / step attending every query", **shared_x}} if shared_x else {}),
+        **({"profile_steps": args.profile, "conv_share_of_self_cpu": round(conv_share, 3)} if args.profile else {}),
         "target": {"min": 1.0}, "meets_target": loader_x["median"] > 1.0,
     }, before, started)  # fmt: skip
 
@@ -215,5 +222,22 @@ def every_query():
         teacher_net.distinct_queries = shared
 
 
+def profile_steps(batches: list[dict], step) -> float:
+    """torch.profiler over ``step`` on each batch: prints the ops by self CPU time; returns the share of it
+    spent in convolutions (forward and backward: the regions backbone), the rest being mostly attention."""
+    from torch.profiler import ProfilerActivity, profile
+
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        for b in batches:
+            step(b)
+    ops = prof.key_averages()
+    print(ops.table(sort_by="self_cpu_time_total", row_limit=15))
+    total = sum(e.self_cpu_time_total for e in ops)
+    conv = sum(e.self_cpu_time_total for e in ops if "conv" in e.key.lower())
+    print(f"profile of {len(batches)} steps: convolutions {100 * conv / total:.0f}% of self CPU time")
+    return conv / total
+
+
 if __name__ == "__main__":
     main()
+

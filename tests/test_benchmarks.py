@@ -72,8 +72,10 @@ def test_memory_format_sides_give_the_same_losses_and_a_ratio():
 @pytest.mark.slow
 def test_teacher_bench_times_a_variant_on_the_same_batches_and_refuses_unknown_keys():
     """bench_teacher.py --vs: a fifth side, the step of a teacher with other keys, and its ratio to the default's;
-    --unshared: a sixth, the step attending every query of a frame, and the default's ratio to it."""
-    r = _run("bench_teacher.py", "--vs", "region_context=4", "--unshared")
+    --unshared: a sixth, the step attending every query of a frame, and the default's ratio to it; --profile: the
+    share of convolutions in the default step's self CPU time."""
+    r = _run("bench_teacher.py", "--vs", "region_context=4", "--unshared", "--profile", "2")
+    assert r["profile_steps"] == 2 and 0 < r["conv_share_of_self_cpu"] < 1
     assert r["ratio_vs"]["what"] == "step with region_context=4 / default step"
     assert len(r["ratio_vs"]["per_round"]) == 2 and r["ratio_vs"]["median"] > 0
     assert all("step_vs" in order and "unshared" in order for order in r["order"])
