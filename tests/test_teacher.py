@@ -137,7 +137,7 @@ def test_vgg19_builds_from_a_torchvision_state_dict_and_refuses_without_one(tmp_
 
 # The loss terms the default config trains with (conf/model/teacher.yaml), beyond the paper's.
 LOSS_KEYS = ("absent_weight", "present_weight", "entropy_weight", "warmup_epochs", "mil_weight", "mil_sharpness",
-             "follow_weight", "follow_temperature", "follow_gate")
+             "mil_balance", "follow_weight", "follow_temperature", "follow_gate")
 
 
 def _default_loss(task: str = "push") -> dict:
@@ -694,7 +694,8 @@ def test_task_all_teacher_learns_to_attend_on_real_episodes(all_dataset, tmp_pat
     few scenes to generalise to others) its attention lands on the target far more than a uniform map, and more
     than on a look-alike. With the follow term (the default) it does not at this size: 0.015 on target against
     0.147 on look-alikes (session 20); with it and 4 warm-up epochs of the 20 (the cpu scale's share) word
-    retrieval ends at 0.11 (session 21). So the test leaves it out and says so."""
+    retrieval ends at 0.11 (session 21); with it and the balanced MIL term, 0.08 (session 22). So the test leaves
+    it out and says so."""
     from conftest import compose_train
     from omegaconf import OmegaConf
 
@@ -702,7 +703,7 @@ def test_task_all_teacher_learns_to_attend_on_real_episodes(all_dataset, tmp_pat
     size = ("grid", "d_phi", "region_width", "d_v", "d_h", "d_psi", "d_tau", "lr")  # the test's small network
     config = {**default, **{k: MODEL[k] for k in size}}
     assert config["query"] == "content" and config["scheduler"] == "cosine"  # what task=all trains with
-    assert config["follow_weight"] > 0 and config["follow_gate"] == "unnamed"
+    assert config["follow_weight"] > 0 and config["follow_gate"] == "unnamed" and config["mil_balance"] is True
     config["follow_weight"] = 0.0  # see the docstring
     torch.manual_seed(0)
     dm = EpisodeDataModule(all_dataset, mode="frames", batch_size=16, subsample=1)

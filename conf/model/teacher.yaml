@@ -36,8 +36,9 @@ warmup_epochs: 1         # epochs without the entropy penalty and the follow ter
 mil_weight: 1.0          # region word detector (tau on each region alone), multiple-instance learning from the
                          # scene's objects (episode meta): some region says each of their words, none the others
 mil_sharpness: 5.0       # its smooth max over regions (logsumexp sharpness)
-mil_balance: false       # true: per word, the batch's scenes that say it and those that do not weigh half each in the
-                         # MIL term ("white" is said by 86% of task=all's scenes: the gripper answers it)
+mil_balance: ${task.teacher_mil_balance}  # true: per word, the batch's scenes that say it and those that do not
+                         # weigh half each in the MIL term ("white" is said by 86% of task=all's scenes, and the white
+                         # gripper answered it); per task (conf/task: push and pick false, all true)
 mil_head: own            # own: a detector head of its own; shared: tau itself says each region's words
 follow_weight: ${task.teacher_follow_weight}  # the attention follows the detector: KL to the regions that say the
                          # query's colour and object words (gradient to every region: no lock-in on the first spot

@@ -7,3 +7,4 @@ teacher_query: sentence
 teacher_follow_weight: 0.0
 teacher_follow_gate: none
 teacher_follow_temperature: 1.0
+teacher_mil_balance: false
