@@ -240,4 +240,3 @@ def profile_steps(batches: list[dict], step) -> float:
 
 if __name__ == "__main__":
     main()
-

@@ -8,4 +8,5 @@ teacher_query: content      # pick / push the white plate and the red bowl share
 teacher_follow_weight: 1.0  # with the gate, queries stuck on the gripper follow the detector: min over two seeds 0.000 -> 0.375
 teacher_follow_gate: unnamed  # (seed 1's dumbbell and blue ring), 0.460 -> 0.594 at seed 0 (docs/results/session20-teacher/)
 teacher_follow_temperature: 1.0
-teacher_mil_balance: true  # MIL weighs scenes with and without a word half each: seed 3 finds the white objects, min 0.004 -> 0.422 (docs/results/session22-teacher/)
+teacher_mil_balance: true  # MIL weighs scenes with and without a word half each: the white objects found at seeds 1-5, not 3-4 before;
+                           # over seeds 0-4 a tie on the bars (min 0.330 -> 0.362, p = 0.84; docs/results/session22-teacher/)

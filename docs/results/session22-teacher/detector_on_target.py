@@ -7,6 +7,7 @@ on a dataset's validation episodes: for teachers trained before the metric was l
 from __future__ import annotations
 
 import argparse
+import tempfile
 
 import lightning.pytorch as L
 
@@ -24,9 +25,10 @@ def main() -> None:
     dm.setup()
     for ckpt in ckpts:
         teacher = load_teacher(ckpt)
-        trainer = L.Trainer(accelerator="cpu", logger=False, enable_progress_bar=False, enable_model_summary=False,
-                            default_root_dir="/tmp/detector_on_target")
-        m = trainer.validate(teacher, datamodule=dm, verbose=False)[0]
+        with tempfile.TemporaryDirectory() as tmp:  # validation draws its figure into the trainer's folder
+            trainer = L.Trainer(accelerator="cpu", logger=False, enable_progress_bar=False, enable_model_summary=False,
+                                default_root_dir=tmp)
+            m = trainer.validate(teacher, datamodule=dm, verbose=False)[0]
         det = {k.split("/")[-1]: float(v) for k, v in m.items() if k.startswith("val/detector_on_target/")}
         print(f"{ckpt}: detector on target mean {float(m['val/detector_on_target']):.3f}; p on target mean "
               f"{float(m['val/attention_on_target']):.3f}, min {float(m['val/attention_on_target_min']):.3f}")

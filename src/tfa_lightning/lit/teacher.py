@@ -239,21 +239,24 @@ class LitTeacher(L.LightningModule):
         n = len(batch["frame"])
         self.log("val/loss", F.binary_cross_entropy_with_logits(out.word_logits, batch["bow"]), batch_size=n,
                  prog_bar=True)
-        on_target = attention_on_target(out.p, out.grid, batch["target_mask"])
-        self._accumulate("val/attention_on_target", on_target)
-        for c in batch["command"].unique().tolist():  # per command: a mean can hide one never found
-            self._accumulate(f"val/attention_on_target/{COMMANDS[c].name}", on_target[batch["command"] == c])
+        self._accumulate_per_command("val/attention_on_target", attention_on_target(out.p, out.grid, batch["target_mask"]),
+                                     batch["command"])
         if self.net.detector is not None:  # where the follow term would pull this command's attention
             q = self._follow_target(batch["bow"][:, None], self.net.detector(phi),
                                     float(self.hparams["model"].get("follow_temperature", 1.0)))[:, 0]
-            on_q = attention_on_target(q, grid, batch["target_mask"])
-            self._accumulate("val/detector_on_target", on_q)  # the follow term is only as right as this
-            for c in batch["command"].unique().tolist():
-                self._accumulate(f"val/detector_on_target/{COMMANDS[c].name}", on_q[batch["command"] == c])
+            # the follow term is only as right as this
+            self._accumulate_per_command("val/detector_on_target", attention_on_target(q, grid, batch["target_mask"]),
+                                         batch["command"])
         self._accumulate("val/attention_uniform", uniform_on_target(batch["target_mask"]))
         self._accumulate("val/attention_on_lookalike", attention_on_target(out.p, out.grid, batch["lookalike_mask"]))
         self._accumulate("val/word_retrieval", word_retrieval(out.word_logits, batch["bow"], CONTENT_INDEX).float())
         self._keep_examples(batch)
+
+    def _accumulate_per_command(self, name: str, values: Tensor, command: Tensor) -> None:
+        """``name`` over all frames and ``name/<command>`` per command: a mean can hide one never found."""
+        self._accumulate(name, values)
+        for c in command.unique().tolist():
+            self._accumulate(f"{name}/{COMMANDS[c].name}", values[command == c])
 
     def _accumulate(self, name: str, values: Tensor) -> None:
         """Frame averages; NaN (target not visible) frames are left out."""
