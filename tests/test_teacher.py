@@ -137,7 +137,7 @@ def test_vgg19_builds_from_a_torchvision_state_dict_and_refuses_without_one(tmp_
 
 # The loss terms the default config trains with (conf/model/teacher.yaml), beyond the paper's.
 LOSS_KEYS = ("absent_weight", "present_weight", "entropy_weight", "warmup_epochs", "mil_weight", "mil_sharpness",
-             "mil_balance", "follow_weight", "follow_temperature", "follow_gate")
+             "mil_balance", "follow_weight", "follow_temperature", "follow_gate", "follow_floor")
 
 
 def _default_loss(task: str = "push") -> dict:
@@ -602,7 +602,8 @@ def test_a_frames_queries_that_read_the_same_words_are_attended_once_with_the_sa
 def test_follow_gate_pulls_only_queries_that_do_not_name_their_object(push_dataset):
     """follow_gate=unnamed weighs each query's follow term by 1 - how surely it names its least sure colour or
     object word: the ungated term when no query names its words, ~0 when all do (a found peak is left alone),
-    and otherwise the weighted mean over all queries. A misspelt gate is refused by name."""
+    and otherwise the weighted mean over all queries; follow_floor is the least weight a query keeps. A misspelt
+    gate and a floor outside [0, 1] are refused by name."""
     torch.manual_seed(0)
     dm = EpisodeDataModule(push_dataset, mode="frames", batch_size=8, subsample=1)
     dm.setup()
@@ -639,8 +640,14 @@ def test_follow_gate_pulls_only_queries_that_do_not_name_their_object(push_datas
     assert 0 < float(((1 - sure) * keep).sum()) < float(keep.sum())
     assert follow(gated, None) == pytest.approx(float((kl * keep * (1 - sure)).sum() / keep.sum()), rel=1e-4)
     assert follow(gated, None) < free  # free: the ungated term from the same start
+    floored = LitTeacher({**loss, "follow_gate": "unnamed", "follow_floor": 0.25}, dm.data_info).eval()
+    floored.load_state_dict(start)
+    assert follow(floored, 30.0) == pytest.approx(0.25 * follow(module, 30.0), rel=1e-4)  # all named: the floor
+    assert follow(floored, -30.0) == pytest.approx(follow(module, -30.0), rel=1e-4)  # none named: all of it
     with pytest.raises(ValueError, match="model.follow_gate='always'.*use one of none, unnamed"):
         LitTeacher({**loss, "follow_gate": "always"}, dm.data_info)
+    with pytest.raises(ValueError, match=r"model.follow_floor=1.5 .*\[0, 1\]"):
+        LitTeacher({**loss, "follow_gate": "unnamed", "follow_floor": 1.5}, dm.data_info)
 
 
 def test_mil_balance_weighs_a_words_scenes_with_and_without_it_half_each(push_dataset, tmp_path):

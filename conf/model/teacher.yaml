@@ -46,6 +46,8 @@ follow_weight: ${task.teacher_follow_weight}  # the attention follows the detect
 follow_temperature: ${task.teacher_follow_temperature}
 follow_gate: ${task.teacher_follow_gate}  # none: every query follows; unnamed: weighted by 1 - how surely the query names
                          # its least sure colour / object word, so only queries stuck on a spot that names nothing follow
+follow_floor: 0.0        # gate unnamed: each query follows with at least this weight (a found peak on the rim is
+                         # still pulled to the detector's whole blob); 0: the gate alone
 lr: 1.0e-3
 weight_decay: 0.0
 scheduler: ${task.teacher_scheduler}  # none: a constant lr (sessions 1-18); cosine: decay to 0 over the epochs, so

@@ -35,7 +35,9 @@ loss alone) leave looking at the named object as the only way to a low loss:
   target, the detector fires on a halo around the objects). ``follow_gate=unnamed`` weighs it per query by
   1 - how surely the query names its least sure content word: a query locked on a spot that names nothing
   (task=all: the dumbbell and the blue ring on the gripper at seed 1, while the detector had them) is pulled
-  to the detector's regions, and a query that found its object keeps its peak.
+  to the detector's regions, and a query that found its object keeps its peak. ``follow_floor`` (gate
+  unnamed): every query follows at least this much, so a found peak on the object's rim (task=all's red bowl)
+  is still pulled to the detector's whole blob.
 
 All weights 0 is the paper's loss.
 
@@ -87,6 +89,9 @@ class LitTeacher(L.LightningModule):
         if model.get("follow_gate", "none") not in FOLLOW_GATES:
             raise ValueError(f"model.follow_gate={model['follow_gate']!r} (conf/model/teacher.yaml): use one of "
                              f"{', '.join(FOLLOW_GATES)}")
+        if not 0.0 <= float(model.get("follow_floor", 0.0)) <= 1.0:
+            raise ValueError(f"model.follow_floor={model['follow_floor']!r} (conf/model/teacher.yaml): the least "
+                             "weight of a query's follow term under the gate, use a number in [0, 1]")
         self.net = build_teacher(model, vocab_size, pretrained=pretrained,
                                  content_tokens=tuple(i + 1 for i in CONTENT_INDEX))  # token id = VOCAB index + 1
         self.mask_options: dict[str, Any] = dict(model.get("mask") or {})
@@ -178,7 +183,8 @@ class LitTeacher(L.LightningModule):
                     logits = torch.cat([logits, neg.word_logits], 1)
                 weight = keep
                 if m.get("follow_gate", "none") == "unnamed":  # only queries that do not yet name their object
-                    weight = keep * self._unnamed(logits, bow)  # still a mean over all queries: ~0 once all are found
+                    # still a mean over all queries: ~follow_floor once all are found
+                    weight = keep * self._unnamed(logits, bow).clamp_min(float(m.get("follow_floor", 0.0)))
                 follow = (self._follow(p, bow, r, float(m.get("follow_temperature", 1.0))) * weight).sum() \
                     / keep.sum().clamp_min(1.0)
                 self.log("train/loss_follow", follow, batch_size=n)
