@@ -137,7 +137,8 @@ def test_vgg19_builds_from_a_torchvision_state_dict_and_refuses_without_one(tmp_
 
 # The loss terms the default config trains with (conf/model/teacher.yaml), beyond the paper's.
 LOSS_KEYS = ("absent_weight", "present_weight", "entropy_weight", "warmup_epochs", "mil_weight", "mil_sharpness",
-             "mil_balance", "follow_weight", "follow_temperature", "follow_gate", "follow_floor")
+             "mil_balance", "follow_weight", "follow_temperature", "follow_gate", "follow_floor",
+             "mil_background_weight")
 
 
 def _default_loss(task: str = "push") -> dict:
@@ -691,6 +692,42 @@ def test_mil_balance_weighs_a_words_scenes_with_and_without_it_half_each(push_da
     metrics = trainer.validate(balanced, datamodule=dm, verbose=False)[0]
     assert 0 < float(metrics["val/detector_on_target"]) < 1
     assert {f"val/detector_on_target/{c.name}" for c in commands_for_task("push")} <= set(metrics)
+
+
+def test_mil_background_makes_a_word_said_by_every_region_pay(push_dataset):
+    """mil_background_weight: the mean over regions and colour / object words of BCE toward 0 (softplus of the
+    detector's logits) is logged and added to the loss times mil_weight; a word said by every region pays in
+    full, a detector that says nothing nowhere about nothing."""
+    torch.manual_seed(0)
+    dm = EpisodeDataModule(push_dataset, mode="frames", batch_size=8, subsample=1)
+    dm.setup()
+    batch = next(iter(dm.train_dataloader()))
+    loss = {**MODEL, "mil_weight": 2.0}
+    plain = LitTeacher(loss, dm.data_info).eval()
+    module = LitTeacher({**loss, "mil_background_weight": 0.5}, dm.data_info).eval()
+    module.load_state_dict(plain.state_dict())
+    content = list(CONTENT_INDEX)
+
+    def step(m: LitTeacher) -> dict[str, float]:
+        logged: dict[str, float] = {}
+        m.log = lambda name, value, **kw: logged.__setitem__(name, float(value))
+        with torch.no_grad():
+            m.training_step(batch, 0)
+        return logged
+
+    with torch.no_grad():
+        r = module.net.detector(module.net.backbone(batch["frame"])[0])
+    logged = step(module)
+    assert logged["train/loss_mil_background"] == pytest.approx(
+        float(torch.nn.functional.softplus(r[..., content]).mean()), rel=1e-5)
+    assert "train/loss_mil_background" not in step(plain)
+    assert logged["train/loss"] == pytest.approx(step(plain)["train/loss"]
+                                                 + 2.0 * 0.5 * logged["train/loss_mil_background"], rel=1e-5)
+    module.net.detector[-1].weight.data[content] = 0.0
+    module.net.detector[-1].bias.data[content] = 10.0  # every region says every word
+    assert step(module)["train/loss_mil_background"] == pytest.approx(10.0, abs=1e-3)
+    module.net.detector[-1].bias.data[content] = -10.0
+    assert step(module)["train/loss_mil_background"] < 1e-4
 
 
 @pytest.mark.slow

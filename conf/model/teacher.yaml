@@ -36,6 +36,8 @@ warmup_epochs: 1         # epochs without the entropy penalty and the follow ter
 mil_weight: 1.0          # region word detector (tau on each region alone), multiple-instance learning from the
                          # scene's objects (episode meta): some region says each of their words, none the others
 mil_sharpness: 5.0       # its smooth max over regions (logsumexp sharpness)
+mil_background_weight: 0.0  # most regions say no colour or object word (mean BCE toward 0 over regions): a word
+                         # spread over the table pays per region (task=all seed 0: "box" on the background)
 mil_balance: ${task.teacher_mil_balance}  # true: per word, the batch's scenes that say it and those that do not
                          # weigh half each in the MIL term ("white" is said by 86% of task=all's scenes, and the white
                          # gripper answered it); per task (conf/task: push and pick false, all true)

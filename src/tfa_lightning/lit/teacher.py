@@ -19,7 +19,10 @@ loss alone) leave looking at the named object as the only way to a low loss:
   multiple-instance learning from the same scene-level labels: some region says each
   colour and object word of the scene's objects, none says the others. It shapes the
   region features phi, and with it the teacher found the red bowl, which the terms above
-  left at 0.000 (docs/results/session5-teacher/).
+  left at 0.000 (docs/results/session5-teacher/). ``mil_background_weight``: most regions say no
+  colour or object word (the mean over regions of BCE toward 0): a word painted over the whole table,
+  which the smooth max rewards (task=all seed 0's "box" said by the background of scenes with a box,
+  never by the blue box), pays per region, and one peaked region barely.
 - ``agree_weight``: queries that name the same object with another verb (task=all asks both
   "pick up the white plate" and "push the white plate ...") attend alike on the same frame: KL to
   their mean map. Task=all's pick-plate query looked at the table where its push twin found the
@@ -172,6 +175,12 @@ class LitTeacher(L.LightningModule):
                     / w.sum().clamp_min(1.0)
                 self.log("train/loss_mil", mil, batch_size=n)
                 loss = loss + mil_weight * mil
+                background_weight = float(m.get("mil_background_weight", 0.0))
+                if background_weight > 0:
+                    content = self._content.to(r)
+                    background = (F.softplus(r) * content).sum(-1).mean() / content.sum()
+                    self.log("train/loss_mil_background", background, batch_size=n)
+                    loss = loss + mil_weight * background_weight * background
             if follow_weight > 0:
                 # The attention follows the detector: to the regions that say all the query's content
                 # words. Its gradient (p - q) reaches every region, also those p has left: no lock-in.
