@@ -404,10 +404,10 @@ def test_validation_figure_shows_every_command_round_robin():
     assert len(shown) == 8 and shown == [6, 7, 8, 9, 6, 8, 6, 6]
 
 
-def test_epoch_table_reads_what_a_teacher_run_logged_and_refuses_other_files(trained, tmp_path):
+def test_epoch_table_reads_what_a_teacher_run_logged_and_refuses_other_files(trained, tmp_path, capsys):
     """The ablation tables of docs/results/ are made from runs' metrics.csv by ``report.attention --curves``:
-    the row of the fit's validation holds the figures the run logged, and a file that is not a teacher
-    run's log is refused by name."""
+    the row of the fit's validation holds the figures the run logged, logs copied side by side are rows of
+    their own names, and a file that is not a teacher run's log is refused by name."""
     from tfa_lightning.report.attention import epochs_markdown, logged_epochs, main
 
     _, _, after, _, work = trained
@@ -423,6 +423,13 @@ def test_epoch_table_reads_what_a_teacher_run_logged_and_refuses_other_files(tra
     assert len(table) == 4 and table[0].startswith("| run | epoch | steps | push black and white qr box |")
     assert table[2].startswith("| run | 16 |") and f"**{rows[-1]['min']:.3f}**" in table[2]
     main(["--curves", str(metrics), str(metrics), "--names", "a", "b"])
+    copies = [tmp_path / f"metrics_all_s{i}.csv" for i in (1, 2)]
+    for copy in copies:
+        copy.write_text(metrics.read_text())
+    capsys.readouterr()
+    main(["--curves", "--last", *map(str, copies)])
+    rows = [line.split(" | ")[0] for line in capsys.readouterr().out.splitlines()[2:]]
+    assert rows == ["| metrics_all_s1", "| metrics_all_s2"]
     with pytest.raises(SystemExit):
         main(["--curves", str(metrics), "--names", "a", "b"])
     policy_log = tmp_path / "metrics.csv"  # a policy run's log: no teacher figures in it

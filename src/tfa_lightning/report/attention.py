@@ -167,6 +167,13 @@ def epochs_markdown(runs: dict[str, str | Path], last: bool = False) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _run_name(path: str | Path) -> str:
+    """A row's default name: the run folder of RUN/csv/metrics.csv or RUN/checkpoints/teacher.ckpt, else the
+    file's own stem (logs copied into docs/results/ side by side keep apart)."""
+    p = Path(path).resolve()
+    return p.parent.parent.name if p.name in ("metrics.csv", "teacher.ckpt") else p.stem
+
+
 def main(argv: list[str] | None = None) -> None:
     import argparse
     import json
@@ -186,7 +193,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--last", action="store_true", help="with --curves: each run's last epoch only")
     args = parser.parse_args(argv)
     if args.curves:
-        names = args.names or [Path(p).resolve().parent.parent.name for p in args.paths]
+        names = args.names or [_run_name(p) for p in args.paths]
         if len(names) != len(args.paths):
             parser.error(f"--names gives {len(names)} names for {len(args.paths)} metrics files")
         print(epochs_markdown(dict(zip(names, args.paths)), last=args.last), end="")
@@ -201,7 +208,7 @@ def main(argv: list[str] | None = None) -> None:
         print(markdown(result), end="")
         print(json.dumps(result))
         return
-    names = args.names or [Path(c).resolve().parent.parent.name for c in ckpts]
+    names = args.names or [_run_name(c) for c in ckpts]
     if len(names) != len(ckpts):
         parser.error(f"--names gives {len(names)} names for {len(ckpts)} teachers")
     results = {n: per_command(c, data, args.subsample) for n, c in zip(names, ckpts)}
