@@ -37,7 +37,8 @@ mil_weight: 1.0          # region word detector (tau on each region alone), mult
                          # scene's objects (episode meta): some region says each of their words, none the others
 mil_sharpness: 5.0       # its smooth max over regions (logsumexp sharpness)
 mil_background_weight: 0.0  # most regions say no colour or object word (mean BCE toward 0 over regions): a word
-                         # spread over the table pays per region (task=all seed 0: "box" on the background)
+                         # spread over the table pays per region (task=all seed 0: "box" on the background); at 0.1
+                         # no gain over three seeds, 1.0 collapses (docs/results/session23-teacher/)
 mil_balance: ${task.teacher_mil_balance}  # true: per word, the batch's scenes that say it and those that do not
                          # weigh half each in the MIL term ("white" is said by 86% of task=all's scenes, and the white
                          # gripper answered it); per task (conf/task: push and pick false, all true)
@@ -49,7 +50,8 @@ follow_temperature: ${task.teacher_follow_temperature}
 follow_gate: ${task.teacher_follow_gate}  # none: every query follows; unnamed: weighted by 1 - how surely the query names
                          # its least sure colour / object word, so only queries stuck on a spot that names nothing follow
 follow_floor: 0.0        # gate unnamed: each query follows with at least this weight (a found peak on the rim is
-                         # still pulled to the detector's whole blob); 0: the gate alone
+                         # still pulled to the detector's whole blob); 0: the gate alone. At 0.1: min up, mean down
+                         # at three seeds (docs/results/session23-teacher/)
 lr: 1.0e-3
 weight_decay: 0.0
 scheduler: ${task.teacher_scheduler}  # none: a constant lr (sessions 1-18); cosine: decay to 0 over the epochs, so
