@@ -138,7 +138,7 @@ def test_vgg19_builds_from_a_torchvision_state_dict_and_refuses_without_one(tmp_
 # The loss terms the default config trains with (conf/model/teacher.yaml), beyond the paper's.
 LOSS_KEYS = ("absent_weight", "present_weight", "entropy_weight", "warmup_epochs", "mil_weight", "mil_sharpness",
              "mil_balance", "follow_weight", "follow_temperature", "follow_gate", "follow_floor",
-             "mil_background_weight")
+             "mil_background_weight", "mil_background_start")
 
 
 def _default_loss(task: str = "push") -> dict:
@@ -735,6 +735,18 @@ def test_mil_background_makes_a_word_said_by_every_region_pay(push_dataset):
     assert step(module)["train/loss_mil_background"] == pytest.approx(10.0, abs=1e-3)
     module.net.detector[-1].bias.data[content] = -10.0
     assert step(module)["train/loss_mil_background"] < 1e-4
+    # mil_background_start: before that epoch the term is off (the detector finds the objects first)
+    later = LitTeacher({**loss, "mil_background_weight": 0.5, "mil_background_start": 1}, dm.data_info).eval()
+    later.load_state_dict(plain.state_dict())
+    assert "train/loss_mil_background" not in step(later)  # epoch 0
+    assert step(later)["train/loss"] == pytest.approx(step(plain)["train/loss"], rel=1e-6)
+    later.trainer = L.Trainer(accelerator="cpu", logger=False, enable_progress_bar=False, enable_model_summary=False)
+    later.trainer.fit_loop.epoch_progress.current.completed = 1  # the trainer now in epoch 1: the term is on
+    assert later.current_epoch == 1
+    assert step(later)["train/loss_mil_background"] == pytest.approx(logged["train/loss_mil_background"], rel=1e-5)
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ValueError, match=r"model.mil_background_start=.*integer >= 0"):
+            LitTeacher({**loss, "mil_background_start": bad}, dm.data_info)
 
 
 @pytest.mark.slow

@@ -50,7 +50,8 @@ def config_hash(*parts: Any) -> str:
 # trained before the key existed. At that value a key stays out of the cache key, so adding an option does
 # not retrain (or orphan) every cached teacher.
 TEACHER_KEYS_ADDED = {"scheduler": "none", "agree_weight": 0.0, "query": "sentence", "follow_gate": "none",
-                      "mil_balance": False, "follow_floor": 0.0, "mil_background_weight": 0.0}
+                      "mil_balance": False, "follow_floor": 0.0, "mil_background_weight": 0.0,
+                      "mil_background_start": 0}
 
 
 def teacher_key(teacher: Any, manifest_hash: str) -> str:
