@@ -138,7 +138,7 @@ def test_vgg19_builds_from_a_torchvision_state_dict_and_refuses_without_one(tmp_
 # The loss terms the default config trains with (conf/model/teacher.yaml), beyond the paper's.
 LOSS_KEYS = ("absent_weight", "present_weight", "entropy_weight", "warmup_epochs", "mil_weight", "mil_sharpness",
              "mil_balance", "follow_weight", "follow_temperature", "follow_gate", "follow_floor",
-             "mil_background_weight", "mil_background_start")
+             "mil_background_weight", "mil_background_start", "mil_background_stop")
 
 
 def _default_loss(task: str = "push") -> dict:
@@ -744,9 +744,18 @@ def test_mil_background_makes_a_word_said_by_every_region_pay(push_dataset):
     later.trainer.fit_loop.epoch_progress.current.completed = 1  # the trainer now in epoch 1: the term is on
     assert later.current_epoch == 1
     assert step(later)["train/loss_mil_background"] == pytest.approx(logged["train/loss_mil_background"], rel=1e-5)
+    # mil_background_stop: from that epoch on the term is off again
+    first = LitTeacher({**loss, "mil_background_weight": 0.5, "mil_background_stop": 1}, dm.data_info).eval()
+    first.load_state_dict(plain.state_dict())
+    assert step(first)["train/loss_mil_background"] == pytest.approx(logged["train/loss_mil_background"], rel=1e-5)
+    first.trainer = later.trainer  # epoch 1
+    assert "train/loss_mil_background" not in step(first)
     for bad in (-1, 1.5, True):
         with pytest.raises(ValueError, match=r"model.mil_background_start=.*integer >= 0"):
             LitTeacher({**loss, "mil_background_start": bad}, dm.data_info)
+    for bad in (1, 0, 2.5):
+        with pytest.raises(ValueError, match=r"model.mil_background_stop=.*> mil_background_start=1"):
+            LitTeacher({**loss, "mil_background_start": 1, "mil_background_stop": bad}, dm.data_info)
 
 
 @pytest.mark.slow

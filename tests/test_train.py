@@ -185,7 +185,7 @@ def test_teacher_cache_key_ignores_keys_added_later_at_their_old_value_and_task_
     assert teacher_key(push, "m1") == config_hash(before, "m1") != teacher_key(push, "m2")
     for key, used in {"scheduler": "cosine", "agree_weight": 1.0, "query": "content", "follow_gate": "unnamed",
                       "follow_floor": 0.1, "mil_background_weight": 1.0,
-                      "mil_background_start": 2}.items():
+                      "mil_background_start": 2, "mil_background_stop": 1}.items():
         assert teacher_key({**push, key: used}, "m1") != teacher_key(push, "m1"), key
     for overrides in (["task=all"], ["task=all", "model=teacher"]):
         cfg = compose_train([*overrides, "data_root=/nowhere"])

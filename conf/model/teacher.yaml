@@ -39,8 +39,8 @@ mil_sharpness: 5.0       # its smooth max over regions (logsumexp sharpness)
 mil_background_weight: 0.0  # most regions say no colour or object word (mean BCE toward 0 over regions): a word
                          # spread over the table pays per region (task=all seed 0: "box" on the background); at 0.1
                          # no gain over three seeds, 1.0 collapses (docs/results/session23-teacher/)
-mil_background_start: 0  # the epoch the background term starts at (0: from the first step); later, the detector
-                         # first finds the objects the term slows (task=all's white objects, found in epoch 1 without it)
+mil_background_start: 0  # the epochs the background term is on, [start, stop) (0, null: all): task=all's blue box
+mil_background_stop: null  # is won or lost in epoch 0, the white objects, which the term slows, found in epoch 1
 mil_balance: ${task.teacher_mil_balance}  # true: per word, the batch's scenes that say it and those that do not
                          # weigh half each in the MIL term ("white" is said by 86% of task=all's scenes, and the white
                          # gripper answered it); per task (conf/task: push and pick false, all true)

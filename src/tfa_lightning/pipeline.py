@@ -51,7 +51,7 @@ def config_hash(*parts: Any) -> str:
 # not retrain (or orphan) every cached teacher.
 TEACHER_KEYS_ADDED = {"scheduler": "none", "agree_weight": 0.0, "query": "sentence", "follow_gate": "none",
                       "mil_balance": False, "follow_floor": 0.0, "mil_background_weight": 0.0,
-                      "mil_background_start": 0}
+                      "mil_background_start": 0, "mil_background_stop": None}
 
 
 def teacher_key(teacher: Any, manifest_hash: str) -> str:

@@ -22,9 +22,9 @@ loss alone) leave looking at the named object as the only way to a low loss:
   left at 0.000 (docs/results/session5-teacher/). ``mil_background_weight``: most regions say no
   colour or object word (the mean over regions of BCE toward 0): a word painted over the whole table,
   which the smooth max rewards (task=all seed 0's "box" said by the background of scenes with a box,
-  never by the blue box), pays per region, and one peaked region barely. ``mil_background_start``: the
-  epoch it starts at, so that the detector finds the objects a scene-level prior slows (task=all's white
-  objects, found in epoch 1 without it) before most regions are silenced.
+  never by the blue box), pays per region, and one peaked region barely. ``mil_background_start`` and
+  ``_stop``: the epochs it is on, [start, stop): task=all's blue box is won or lost in epoch 0, its white
+  objects, which the term slows, are found in epoch 1 without it.
 - ``agree_weight``: queries that name the same object with another verb (task=all asks both
   "pick up the white plate" and "push the white plate ...") attend alike on the same frame: KL to
   their mean map. Task=all's pick-plate query looked at the table where its push twin found the
@@ -97,10 +97,13 @@ class LitTeacher(L.LightningModule):
         if not 0.0 <= float(model.get("follow_floor", 0.0)) <= 1.0:
             raise ValueError(f"model.follow_floor={model['follow_floor']!r} (conf/model/teacher.yaml): the least "
                              "weight of a query's follow term under the gate, use a number in [0, 1]")
-        start = model.get("mil_background_start", 0)
+        start, stop = model.get("mil_background_start", 0), model.get("mil_background_stop")
         if not (isinstance(start, int) and not isinstance(start, bool) and start >= 0):
             raise ValueError(f"model.mil_background_start={start!r} (conf/model/teacher.yaml): the epoch the "
                              "background term starts at, use an integer >= 0")
+        if stop is not None and not (isinstance(stop, int) and not isinstance(stop, bool) and stop > start):
+            raise ValueError(f"model.mil_background_stop={stop!r} (conf/model/teacher.yaml): the epoch the "
+                             f"background term stops at, use null (never) or an integer > mil_background_start={start}")
         self.net = build_teacher(model, vocab_size, pretrained=pretrained,
                                  content_tokens=tuple(i + 1 for i in CONTENT_INDEX))  # token id = VOCAB index + 1
         self.mask_options: dict[str, Any] = dict(model.get("mask") or {})
@@ -182,7 +185,9 @@ class LitTeacher(L.LightningModule):
                 self.log("train/loss_mil", mil, batch_size=n)
                 loss = loss + mil_weight * mil
                 background_weight = float(m.get("mil_background_weight", 0.0))
-                if background_weight > 0 and self.current_epoch >= int(m.get("mil_background_start", 0)):
+                stop = m.get("mil_background_stop")
+                if background_weight > 0 and int(m.get("mil_background_start", 0)) <= self.current_epoch \
+                        and (stop is None or self.current_epoch < int(stop)):
                     content = self._content.to(r)
                     background = (F.softplus(r) * content).sum(-1).mean() / content.sum()
                     self.log("train/loss_mil_background", background, batch_size=n)
