@@ -98,10 +98,12 @@ class LitTeacher(L.LightningModule):
             raise ValueError(f"model.follow_floor={model['follow_floor']!r} (conf/model/teacher.yaml): the least "
                              "weight of a query's follow term under the gate, use a number in [0, 1]")
         start, stop = model.get("mil_background_start", 0), model.get("mil_background_stop")
-        if not (isinstance(start, int) and not isinstance(start, bool) and start >= 0):
+        def epoch(v: Any) -> bool:
+            return isinstance(v, int) and not isinstance(v, bool)
+        if not (epoch(start) and start >= 0):
             raise ValueError(f"model.mil_background_start={start!r} (conf/model/teacher.yaml): the epoch the "
                              "background term starts at, use an integer >= 0")
-        if stop is not None and not (isinstance(stop, int) and not isinstance(stop, bool) and stop > start):
+        if stop is not None and not (epoch(stop) and stop > start):
             raise ValueError(f"model.mil_background_stop={stop!r} (conf/model/teacher.yaml): the epoch the "
                              f"background term stops at, use null (never) or an integer > mil_background_start={start}")
         self.net = build_teacher(model, vocab_size, pretrained=pretrained,
@@ -186,8 +188,8 @@ class LitTeacher(L.LightningModule):
                 loss = loss + mil_weight * mil
                 background_weight = float(m.get("mil_background_weight", 0.0))
                 stop = m.get("mil_background_stop")
-                if background_weight > 0 and int(m.get("mil_background_start", 0)) <= self.current_epoch \
-                        and (stop is None or self.current_epoch < int(stop)):
+                if background_weight > 0 and m.get("mil_background_start", 0) <= self.current_epoch \
+                        and (stop is None or self.current_epoch < stop):  # on for epochs [start, stop)
                     content = self._content.to(r)
                     background = (F.softplus(r) * content).sum(-1).mean() / content.sum()
                     self.log("train/loss_mil_background", background, batch_size=n)
