@@ -16,6 +16,11 @@ workers: 2                   # worker processes, one env each
 data_root: ${oc.env:TFA_DATA_ROOT,${hydra:runtime.cwd}/data}
 out: ${data_root}/${task.name}_${scale.name}   # where train.py looks (conf/data/default.yaml)
 overwrite: false             # replace an existing dataset made with other settings
+# DART (sim/dart.py): the expert's hand pushed off its plan across the table while it acts (an
+# Ornstein-Uhlenbeck offset, stationary spread std metres, per-step correlation corr), its clean targets recorded
+expert_noise:
+  std: 0.0                   # m; 0: off (clean demonstrations, the paper's)
+  corr: 0.9
 verify: quick                # existing episodes: quick (files, PNG headers and ends, array shapes) | full (decode every frame)
 progress: true
 

@@ -126,6 +126,9 @@ def test_bad_input_fails_before_any_work(data_root, tmp_path):
     bad_size = run_train(["sim.image_size=0", *TINY], tmp_path, tmp_path / "nodata", check=False)
     assert bad_size.returncode != 0 and "sim.image_size=0: use an int >= 8" in bad_size.stderr
     assert not (tmp_path / "nodata").exists()
+    bad_noise = run_train(["data.expert_noise.std=0.5", *TINY], tmp_path, tmp_path / "nodata", check=False)
+    assert bad_noise.returncode != 0 and "data.expert_noise.std=0.5: use 0 (off) to 0.05 m" in bad_noise.stderr
+    assert not (tmp_path / "nodata").exists()
     assert not list((tmp_path / "outputs").glob("*"))  # and no stub outputs/<name>/ of the runs that failed
 
 

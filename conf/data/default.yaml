@@ -18,3 +18,6 @@ in_memory: ${scale.data_in_memory}  # decode every frame once at setup instead o
 episodes_per_command: ${scale.episodes_per_command}
 collect_workers: 2
 collect_seed: 0
+expert_noise:                    # DART demonstrations (conf/collect.yaml): std 0 = off
+  std: 0.0
+  corr: 0.9

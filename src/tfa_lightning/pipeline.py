@@ -91,7 +91,8 @@ def ensure_dataset(cfg: DictConfig) -> Path:
         workers=int(cfg.data.collect_workers),
         sim=plain(cfg.sim),
         overwrite=bool(cfg.data_overwrite),
-        spelling={"out": "data_root", "overwrite": "data_overwrite"},
+        spelling={"out": "data_root", "overwrite": "data_overwrite", "expert_noise": "data.expert_noise"},
+        expert_noise=plain(cfg.data.get("expert_noise")),
     )
     return root
 

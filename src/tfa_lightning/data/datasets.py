@@ -35,14 +35,17 @@ STD_FLOOR = 1e-3  # a joint that never moves (e.g. the gripper in push) must not
 
 
 def collect_command(root: Path | str, episodes_per_command: int | None = None, seed: int = 0,
-                    workers: int = 2) -> str:
+                    workers: int = 2, expert_noise: dict[str, float] | None = None) -> str:
     """The collect.py command line that makes the dataset ``root`` (task and scale read from a
     ``<task>_<scale>`` folder name, as train.py names datasets)."""
     root = Path(root).resolve()
     m = re.fullmatch(r"(push|pick|all)_(\w+)", root.name)
     task, scale = (m.group(1), m.group(2)) if m else ("push", "cpu")
     n = f" episodes_per_command={episodes_per_command}" if episodes_per_command else ""
-    return f"python collect.py task={task} scale={scale}{n} seed={seed} workers={workers} out={root}"
+    noise = ""
+    if expert_noise and float(expert_noise.get("std", 0)):
+        noise = f" expert_noise.std={expert_noise['std']} expert_noise.corr={expert_noise.get('corr', 0.9)}"
+    return f"python collect.py task={task} scale={scale}{n} seed={seed} workers={workers}{noise} out={root}"
 
 
 def open_manifest(root: Path, hint: str) -> dict[str, Any]:

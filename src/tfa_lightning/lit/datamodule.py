@@ -28,7 +28,7 @@ class EpisodeDataModule(L.LightningDataModule):
     ``mask_dir``: a mask cache folder (``DIR/masks/<teacher_key>``) holding
     ``episode_xxx.npy``; windows then carry ``masks`` = frames * mask.
     ``commands``: restrict to these commands (sentences or names).
-    ``episodes_per_command``, ``collect_seed``, ``collect_workers`` only shape the
+    ``episodes_per_command``, ``collect_seed``, ``collect_workers``, ``expert_noise`` only shape the
     collect.py command suggested when the dataset is missing (they mirror conf/data).
     ``robot_in_labels`` (frames): the white robot arm counts among each scene's objects in the
     teacher's scene-level labels (conf/model/teacher.yaml).
@@ -38,6 +38,7 @@ class EpisodeDataModule(L.LightningDataModule):
                  subsample: int = 2, num_workers: int = 0, pin_memory: bool = False, in_memory: bool = False,
                  mask_dir: str | Path | None = None, commands: list[str] | None = None,
                  episodes_per_command: int | None = None, collect_seed: int = 0, collect_workers: int = 2,
+                 expert_noise: dict[str, float] | None = None,
                  target_offset: int = 1, window_stride: int | None = None, robot_in_labels: bool = False) -> None:
         super().__init__()
         if mode not in ("frames", "windows"):
@@ -53,7 +54,7 @@ class EpisodeDataModule(L.LightningDataModule):
         self.robot_in_labels = bool(robot_in_labels)
         self.mask_dir = Path(mask_dir) if mask_dir is not None else None
         self.commands = list(commands) if commands is not None else None
-        self.hint = collect_command(self.root, episodes_per_command, collect_seed, collect_workers)
+        self.hint = collect_command(self.root, episodes_per_command, collect_seed, collect_workers, expert_noise)
         self._info: dict[str, Any] | None = None
         self.train_set: Dataset | None = None
         self.val_set: Dataset | None = None

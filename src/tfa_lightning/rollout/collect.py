@@ -46,6 +46,7 @@ from tfa_lightning.data.episode import (
 )
 from tfa_lightning.data.manifest import MANIFEST, ManifestError, build_manifest, read_manifest, settings_hash
 from tfa_lightning.rollout.runner import run_episode
+from tfa_lightning.sim.dart import check_expert_noise
 from tfa_lightning.sim.env import TabletopEnv
 from tfa_lightning.sim.expert import PICK_EXPERT_VERSION, ScriptedExpert
 
@@ -54,8 +55,8 @@ LOCK = ".collect.lock"
 
 Job = tuple[int, int]  # (command index in COMMANDS, attempt)
 VERIFY = ("quick", "full")  # how existing episodes are checked: files, headers and shapes | every frame decoded
-# How collect.py spells the options its messages name; train.py passes its own (data_root=, data_overwrite=).
-COLLECT_PY = {"out": "out", "overwrite": "overwrite"}
+# How collect.py spells the options its messages name; train.py passes its own (data_root=, data_overwrite=, ...).
+COLLECT_PY = {"out": "out", "overwrite": "overwrite", "expert_noise": "expert_noise"}
 
 
 def name_of(job: Job) -> str:
@@ -77,10 +78,10 @@ def describe(job: Job, base: int) -> str:
 _WORKER: dict[str, Any] = {}
 
 
-def _init_worker(sim: dict[str, Any], out: str, seed: int) -> None:
+def _init_worker(sim: dict[str, Any], out: str, seed: int, noise: dict[str, float] | None = None) -> None:
     cv2.setNumThreads(1)  # one core per worker; W workers use W cores
     env = TabletopEnv(sim=sim, disturbance=None)
-    _WORKER.update(env=env, expert=ScriptedExpert(env), out=Path(out), seed=seed)
+    _WORKER.update(env=env, expert=ScriptedExpert(env, noise=noise), out=Path(out), seed=seed, noise=noise)
 
 
 def _close_worker() -> None:
@@ -106,6 +107,8 @@ def _run_job(job: Job) -> dict[str, Any]:
         meta = {"command": command.sentence, "task": command.task, "object": command.object,
                 "colour": command.colour, "seed": seed, "command_index": ci, "attempt": attempt,
                 "success": True, "expert": type(expert).__name__, **_scene_meta(env)}
+        if _WORKER.get("noise") is not None:
+            meta["expert_noise"] = _WORKER["noise"]
         write_episode(out, name_of(job), result.frames, result.segs, result.states, result.actions, meta)
     return {"job": job, "success": result.success, "failure": result.failure, "steps": result.steps,
             "seconds": time.perf_counter() - t0}
@@ -240,7 +243,8 @@ def _round(done: dict[int, set[int]], tried: dict[int, set[int]], n: int, cap: i
 def collect_dataset(out: Path | str, task: str, episodes_per_command: int, seed: int, workers: int,
                     sim: dict[str, Any], progress: bool = True, overwrite: bool = False,
                     max_attempts: int | None = None, verify: str = "quick",
-                    spelling: dict[str, str] | None = None) -> dict[str, Any]:
+                    spelling: dict[str, str] | None = None, expert_noise: dict[str, Any] | None = None
+                    ) -> dict[str, Any]:
     """Collect (or complete, or repair) the dataset ``out``; return the summary written to
     ``out/collect_summary.json``.
 
@@ -248,7 +252,9 @@ def collect_dataset(out: Path | str, task: str, episodes_per_command: int, seed:
     command whose expert fails that often is reported short, not retried forever.
     ``verify``: "quick" checks existing episodes' files, headers and shapes, "full" decodes
     every frame too. ``spelling``: how the caller's command names the ``out`` and ``overwrite``
-    options in messages (collect.py's by default).
+    options in messages (collect.py's by default). ``expert_noise`` (``{"std", "corr"}``, std 0 = off):
+    the expert's hand pushed off its plan while it acts and its clean targets recorded (``sim.dart``);
+    a dataset records it in its settings, so clean and noisy demonstrations are never mixed.
     """
     from tqdm import tqdm
 
@@ -257,8 +263,11 @@ def collect_dataset(out: Path | str, task: str, episodes_per_command: int, seed:
     n = int(episodes_per_command)
     cap = min(SEEDS_PER_COMMAND, int(max_attempts) if max_attempts else 2 * n + 10)
     sim = json.loads(json.dumps(sim))  # plain JSON types, as the manifest will hold them
+    noise = check_expert_noise(expert_noise, flag=spelling.get("expert_noise", "expert_noise"))
     commands, seed = _check_settings(task, n, cap, seed, workers, verify, sim)
     settings = {"format_version": FORMAT_VERSION, "task": task, "seed": seed, "sim": sim}
+    if noise is not None:  # a clean dataset keeps its settings (and hash)
+        settings["expert_noise"] = noise
     if task != "push":  # push datasets keep their settings (and hash): their expert did not change
         settings["pick_expert"] = PICK_EXPERT_VERSION
     out = Path(out).resolve()
@@ -292,7 +301,7 @@ def collect_dataset(out: Path | str, task: str, episodes_per_command: int, seed:
             shutil.rmtree(out / name)
         bar = tqdm(total=len(jobs), desc=f"collect {task}", unit="ep", disable=not progress, file=sys.stderr)
         context = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
-        with WorkerPool(workers, init=_init_worker, initargs=(sim, str(out), seed), close=_close_worker,
+        with WorkerPool(workers, init=_init_worker, initargs=(sim, str(out), seed, noise), close=_close_worker,
                         context=context) as pool:
             try:
                 while jobs:

@@ -3,7 +3,9 @@
 Collection (the scripted expert, ``record=True``), the training callback and
 eval.py all call :func:`run_episode`, so train-time and eval-time success can
 never disagree (robomimic's mistake). A policy is anything with
-``reset(command)`` and ``act(frame) -> float32[8]``.
+``reset(command)`` and ``act(frame) -> float32[8]``; one that sets ``label`` in ``act`` gets that
+recorded as the step's action instead of the one it sent (the scripted expert with ``noise``:
+perturbed targets executed, its clean ones kept; ``sim.dart``).
 """
 
 from __future__ import annotations
@@ -95,7 +97,7 @@ def run_episode(env, policy: Policy, command: Command, seed: int, record: bool =
     Success (strict) and lenient success are OR-ed over steps: the env terminates on
     strict success. With ``record``
     the frames, segmentation, states and the actions taken are kept (one entry
-    per observed frame, action[t] taken after frame[t]).
+    per observed frame, action[t] taken after frame[t]; the policy's ``label`` where it sets one).
     """
     obs, info = env.reset(seed=seed, options={"command": command})
     policy.reset(command)
@@ -112,7 +114,8 @@ def run_episode(env, policy: Policy, command: Command, seed: int, record: bool =
             frames.append(obs)
             segs.append(info["seg"])
             states.append(info["state"])
-            actions.append(action)
+            label = getattr(policy, "label", None)
+            actions.append(action if label is None else np.asarray(label, dtype=np.float32))
         obs, _, terminated, truncated, info = env.step(action)
         steps += 1
         ever_reached |= bool(info.get("reached"))

@@ -10,6 +10,9 @@ state and ignores the frame it is given.
 the command, acts on one of the scene's candidates (``world.candidates``: the
 objects a command of this task could have named) drawn at random from the scene
 seed, so it succeeds in about 1 / len(candidates) of the scenes.
+
+``noise={"std", "corr"}`` is DART (``sim.dart``): the hand's planned point is offset across the
+table while it acts, and ``label`` keeps the clean joint target, which ``run_episode`` records.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import numpy as np
 import pybullet as p
 
 from tfa_lightning.core.commands import Command
+from tfa_lightning.sim.dart import PlanarOffset, check_expert_noise
 from tfa_lightning.sim.objects import ObjectSpec
 from tfa_lightning.sim.robot import HOME_JOINTS
 from tfa_lightning.sim.world import TABLE_Z, SceneObject, TabletopWorld
@@ -69,8 +73,11 @@ class ScriptedExpert:
     """``reset(command)``, ``act(frame) -> float32[8]``; deterministic given the scene seed."""
 
     def __init__(self, env, speed: tuple[float, float] = (0.22, 0.30), jitter: float = 0.004,
-                 blind: bool = False) -> None:
+                 blind: bool = False, noise: dict[str, float] | None = None) -> None:
         self.env = env
+        noise = check_expert_noise(noise, flag="noise")
+        self.noise = None if noise is None else PlanarOffset(**noise)
+        self.label: np.ndarray | None = None  # the clean target of the last act, with noise (else None)
         self.speed = speed
         self.jitter = jitter
         self.blind = bool(blind)
@@ -84,6 +91,7 @@ class ScriptedExpert:
 
     def reset(self, command: Command) -> None:
         self.command = command
+        self.label = None
         self._plan = None  # planned at the first act, from the scene the env has just reset
 
     def act(self, frame: np.ndarray | None = None) -> np.ndarray:
@@ -91,12 +99,15 @@ class ScriptedExpert:
             self._start_plan()
         while self._seg < len(self._plan) and self._k >= self._plan[self._seg].steps:
             self._begin_next()
-        if self._seg >= len(self._plan):
+        if self._seg >= len(self._plan):  # the plan is over: hold (clean, with noise too)
+            if self.noise is not None:
+                self.label = self._last.astype(np.float32)
             return self._last.astype(np.float32)
         seg = self._plan[self._seg]
         self._k += 1
         s = _smooth(self._k / seg.steps)
         grip = self._grip0 + (seg.grip - self._grip0) * min(1.0, self._k / max(1, min(seg.steps, 4)))
+        pos = None
         if seg.end is None:
             q = self._q0 + (HOME_JOINTS - self._q0) * s
         else:
@@ -109,7 +120,15 @@ class ScriptedExpert:
             q = self.world.robot.ik(pos, p.getQuaternionFromEuler([np.pi, 0.0, yaw]))
         q = self._last[:7] + np.clip(q - self._last[:7], -JOINT_STEP_LIMIT, JOINT_STEP_LIMIT)
         self._last = np.append(q, grip)
-        return self._last.astype(np.float32)
+        if self.noise is None:
+            return self._last.astype(np.float32)
+        self.label = self._last.astype(np.float32)
+        offset = self.noise.step()
+        if pos is None:  # the way home is in joint space: left clean
+            return self.label.copy()
+        noisy = self.world.robot.ik(pos + offset, p.getQuaternionFromEuler([np.pi, 0.0, yaw]))
+        noisy = self._last[:7] + np.clip(noisy - self._last[:7], -JOINT_STEP_LIMIT, JOINT_STEP_LIMIT)
+        return np.append(noisy, grip).astype(np.float32)
 
     # ---------------------------------------------------------------- plan
     def _start_plan(self) -> None:
@@ -117,6 +136,8 @@ class ScriptedExpert:
         if self.command is None or w.command != self.command:
             raise RuntimeError("ScriptedExpert.reset(command) must name the command the env was reset with")
         self._rng = np.random.default_rng(np.random.SeedSequence([w.seed, 2]))
+        if self.noise is not None:
+            self.noise.reset(w.seed)
         self.goal = w.target
         if self.blind:  # its own stream: the motion jitter is the same as the sighted expert's
             guess = np.random.default_rng(np.random.SeedSequence([w.seed, 3])).integers(len(w.candidates))

@@ -1,0 +1,92 @@
+"""DART demonstrations (sim/dart.py): the expert's hand pushed off its plan, its clean targets recorded."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from tfa_lightning.core.commands import COMMANDS, commands_for_task
+from tfa_lightning.core.seeds import train_seed
+from tfa_lightning.data.datasets import collect_command
+from tfa_lightning.data.episode import read_episode
+from tfa_lightning.data.manifest import MANIFEST, read_manifest
+from tfa_lightning.rollout.collect import collect_dataset
+from tfa_lightning.rollout.runner import run_episode
+from tfa_lightning.sim.dart import check_expert_noise
+from tfa_lightning.sim.expert import ScriptedExpert
+
+NOISE = {"std": 0.02, "corr": 0.9}
+
+
+def _gap(result) -> float:
+    """How far the measured joints get from the recorded target a step before (rad, worst joint)."""
+    return float(np.abs(result.states[1:, :7] - result.actions[:-1, :7]).max())
+
+
+def test_noisy_expert_leaves_its_path_records_clean_targets_and_still_succeeds(env):
+    """With noise the arm goes where no clean demonstration goes, the labels are the expert's own
+    targets (the first one, before any offset, equals the clean expert's), a scene gives the same
+    episode twice, and the expert still succeeds: each label steers back onto the plan."""
+    gaps_clean, gaps_noisy, wins = [], [], 0
+    for c in commands_for_task("push"):
+        seed = train_seed(0, COMMANDS.index(c), 0)
+        clean = run_episode(env, ScriptedExpert(env), c, seed, record=True)
+        noisy = run_episode(env, ScriptedExpert(env, noise=NOISE), c, seed, record=True)
+        assert clean.success, c.sentence
+        np.testing.assert_allclose(noisy.actions[0], clean.actions[0], atol=1e-6)
+        again = run_episode(env, ScriptedExpert(env, noise=NOISE), c, seed, record=True)
+        np.testing.assert_array_equal(again.states, noisy.states)
+        np.testing.assert_array_equal(again.actions, noisy.actions)
+        gaps_clean.append(_gap(clean))
+        gaps_noisy.append(_gap(noisy))
+        wins += noisy.success
+    # the clean expert's arm follows its targets within a few hundredths of a radian; the noisy one's
+    # is pushed several times further off them (measured: median 0.024 against 0.144 rad)
+    assert np.median(gaps_noisy) > 3 * np.median(gaps_clean), (gaps_clean, gaps_noisy)
+    assert wins >= 3, f"the noisy expert succeeded in {wins} of 4 push scenes"
+
+
+def test_noise_settings_are_checked_naming_the_key():
+    assert check_expert_noise(None) is None and check_expert_noise({"std": 0.0, "corr": 0.9}) is None
+    assert check_expert_noise({"std": 0.02, "corr": 0.5}) == {"std": 0.02, "corr": 0.5}
+    with pytest.raises(ValueError, match=r"data.expert_noise.std=0.5: use 0 \(off\) to 0.05 m"):
+        check_expert_noise({"std": 0.5, "corr": 0.9}, flag="data.expert_noise")
+    with pytest.raises(ValueError, match=r"expert_noise.corr=1.0: use 0 <= corr < 1"):
+        check_expert_noise({"std": 0.01, "corr": 1.0})
+    with pytest.raises(ValueError, match=r"give both expert_noise.std .* and expert_noise.corr"):
+        check_expert_noise({"std": 0.01})
+    with pytest.raises(ValueError, match="must be numbers"):
+        check_expert_noise({"std": "a lot", "corr": 0.9})
+
+
+@pytest.mark.slow
+def test_a_noisy_dataset_records_its_noise_and_is_never_mixed_with_clean_demonstrations(tmp_path):
+    sim = {"image_size": 32}
+    bad = tmp_path / "bad"
+    with pytest.raises(ValueError, match=r"expert_noise.std=-0.01"):
+        collect_dataset(bad, "push", 1, 0, 1, sim, progress=False, expert_noise={"std": -0.01, "corr": 0.9})
+    assert not bad.exists()  # refused before anything is written
+
+    out = tmp_path / "push_dart"
+    summary = collect_dataset(out, "push", 1, 0, 1, sim, progress=False, expert_noise=NOISE)
+    assert summary["complete"]
+    manifest = read_manifest(out)
+    assert manifest["settings"]["expert_noise"] == NOISE
+    first = sorted(out.glob("episode_*"))[0]
+    assert read_episode(first, images=False).meta["expert_noise"] == NOISE
+    before = (out / MANIFEST).read_text()
+    with pytest.raises(FileExistsError, match=r"expert_noise.std: 0.02 \(dataset\) vs '<unset>' \(asked\)"):
+        collect_dataset(out, "push", 1, 0, 1, sim, progress=False)  # clean demonstrations into it
+    assert (out / MANIFEST).read_text() == before
+
+    clean = tmp_path / "push_clean"
+    collect_dataset(clean, "push", 1, 0, 1, sim, progress=False, expert_noise={"std": 0.0, "corr": 0.9})
+    assert "expert_noise" not in json.loads((clean / MANIFEST).read_text())["settings"]  # std 0: a clean dataset
+
+
+def test_the_suggested_collect_command_carries_the_noise(tmp_path):
+    hint = collect_command(tmp_path / "push_cpu", 60, 0, 2, NOISE)
+    assert "expert_noise.std=0.02 expert_noise.corr=0.9" in hint
+    assert "expert_noise" not in collect_command(tmp_path / "push_cpu", 60, 0, 2, {"std": 0.0, "corr": 0.9})
