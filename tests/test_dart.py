@@ -18,6 +18,7 @@ from tfa_lightning.sim.dart import check_expert_noise
 from tfa_lightning.sim.expert import ScriptedExpert
 
 NOISE = {"std": 0.02, "corr": 0.9}
+HARD = {"std": 0.04, "corr": 0.9}  # the expert fails some scenes at this noise (session 26: 0.03 failed half)
 
 
 def _gap(result) -> float:
@@ -70,15 +71,21 @@ def test_a_noisy_dataset_records_its_noise_and_is_never_mixed_with_clean_demonst
     assert not bad.exists()  # refused before anything is written
 
     out = tmp_path / "push_dart"
-    summary = collect_dataset(out, "push", 1, 0, 1, sim, progress=False, expert_noise=NOISE)
+    summary = collect_dataset(out, "push", 1, 0, 1, sim, progress=False, expert_noise=HARD)
     assert summary["complete"]
     manifest = read_manifest(out)
-    assert manifest["settings"]["expert_noise"] == NOISE
+    assert manifest["settings"]["expert_noise"] == HARD
     first = sorted(out.glob("episode_*"))[0]
-    assert read_episode(first, images=False).meta["expert_noise"] == NOISE
+    assert read_episode(first, images=False).meta["expert_noise"] == HARD
     before = (out / MANIFEST).read_text()
-    with pytest.raises(FileExistsError, match=r"expert_noise.std: 0.02 \(dataset\) vs '<unset>' \(asked\)"):
+    with pytest.raises(FileExistsError, match=r"expert_noise.std: 0.04 \(dataset\) vs '<unset>' \(asked\)"):
         collect_dataset(out, "push", 1, 0, 1, sim, progress=False)  # clean demonstrations into it
+    assert (out / MANIFEST).read_text() == before
+
+    # A failed attempt leaves no episode; its failure is kept, so a later check does not run it again.
+    assert summary["attempted"] > 4, "no attempt failed: pick a noise at which one does"
+    again = collect_dataset(out, "push", 1, 0, 1, sim, progress=False, expert_noise=HARD)
+    assert again["attempted"] == 0 and again["known_failures_skipped"] == summary["attempted"] - 4
     assert (out / MANIFEST).read_text() == before
 
     clean = tmp_path / "push_clean"

@@ -51,6 +51,10 @@ from tfa_lightning.sim.env import TabletopEnv
 from tfa_lightning.sim.expert import PICK_EXPERT_VERSION, ScriptedExpert
 
 SUMMARY = "collect_summary.json"
+# The attempts whose expert failed, kept with the settings' hash: a failed attempt leaves no episode, so
+# without it every later check of the dataset (each train.py run) ran the failures below the N-th
+# success again, to the same failure (a DART dataset at 2 cm: 22 of 262 attempts each time).
+FAILED = "failed_attempts.json"
 LOCK = ".collect.lock"
 
 Job = tuple[int, int]  # (command index in COMMANDS, attempt)
@@ -136,13 +140,13 @@ def _settings_diff(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
 def _clear(out: Path) -> None:
     """Remove what collect writes (never anything else in ``out``)."""
     for p in out.iterdir():
-        if p.name in (MANIFEST, SUMMARY, "masks") or p.name.startswith(("episode_", TMP_PREFIX, f".{MANIFEST}")):
+        if p.name in (MANIFEST, SUMMARY, FAILED, "masks") or p.name.startswith(("episode_", TMP_PREFIX, f".{MANIFEST}")):
             shutil.rmtree(p) if p.is_dir() else p.unlink()
 
 
 def _remove_leftovers(out: Path) -> int:
     """Temp folders/files of killed writers."""
-    leftovers = [p for p in out.iterdir() if p.name.startswith((TMP_PREFIX, f".{MANIFEST}", f".{SUMMARY}"))]
+    leftovers = [p for p in out.iterdir() if p.name.startswith((TMP_PREFIX, f".{MANIFEST}", f".{SUMMARY}", f".{FAILED}"))]
     for p in leftovers:
         shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(missing_ok=True)
     return len(leftovers)
@@ -196,6 +200,23 @@ def _existing_episodes(out: Path, commands: tuple[Command, ...], verify: str
                                   f"remove it")
         done[ci].add(attempt)
     return done, damaged
+
+
+def _known_failures(out: Path, settings: dict[str, Any], done: dict[int, set[int]]) -> dict[int, set[int]]:
+    """The attempts an earlier run of these settings saw fail (none when its file is missing, unreadable
+    or of other settings: they are then run again, which is only slower)."""
+    known: dict[int, set[int]] = {ci: set() for ci in done}
+    try:
+        record = json.loads((out / FAILED).read_text())
+        if record.get("settings_hash") != settings_hash(settings):
+            return known
+        for name, attempts in record["failed"].items():
+            ci = next(i for i, c in enumerate(COMMANDS) if c.name == name)
+            if ci in known:
+                known[ci] = {int(a) for a in attempts} - done[ci]
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, StopIteration):
+        return {ci: set() for ci in done}
+    return known
 
 
 def _check_settings(task: str, n: int, cap: int, seed: Any, workers: Any, verify: str,
@@ -291,7 +312,8 @@ def collect_dataset(out: Path | str, task: str, episodes_per_command: int, seed:
         leftovers = _remove_leftovers(out)
         done, damaged = _existing_episodes(out, commands, verify)
         reused = {ci: len(a) for ci, a in done.items()}
-        tried: dict[int, set[int]] = {ci: set() for ci in done}
+        failed = _known_failures(out, settings, done)
+        tried: dict[int, set[int]] = {ci: set(a) for ci, a in failed.items()}
         outcomes: dict[int, list[dict[str, Any]]] = {ci: [] for ci in done}
 
         jobs = _round(done, tried, n, cap)
@@ -321,8 +343,13 @@ def collect_dataset(out: Path | str, task: str, episodes_per_command: int, seed:
         summary = _summary(out, task, n, seed, workers, commands, episodes, outcomes, reused, leftovers,
                            time.perf_counter() - t_start)
         summary["damaged"] = damaged
+        summary["known_failures_skipped"] = sum(len(a) for a in failed.values())
         changed = not (out / MANIFEST).exists() or json.loads((out / MANIFEST).read_text()) != manifest
         if changed or summary["attempted"]:  # a no-op rerun keeps the files (and the last real run's summary)
+            for ci, rs in outcomes.items():
+                failed[ci] |= {r["job"][1] for r in rs if not r["success"]}
+            write_json_atomic(out / FAILED, {"settings_hash": settings_hash(settings), "failed": {
+                COMMANDS[ci].name: sorted(a) for ci, a in sorted(failed.items())}})
             write_json_atomic(out / MANIFEST, manifest)
             write_json_atomic(out / SUMMARY, summary)
     if progress:
