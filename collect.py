@@ -1,4 +1,4 @@
-"""python collect.py task=push|pick|all episodes_per_command=N seed=S workers=W out=DIR [verify=full] [expert_noise.std=0.03]
+"""python collect.py task=push|pick|all episodes_per_command=N seed=S workers=W out=DIR [verify=full] [expert_noise.std=0.02]
 
 Collects scripted-expert demonstrations into episode folders (see conf/collect.yaml); rerun on
 an existing dataset, it completes it and re-collects damaged episodes.
