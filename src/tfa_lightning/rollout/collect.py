@@ -85,7 +85,7 @@ _WORKER: dict[str, Any] = {}
 def _init_worker(sim: dict[str, Any], out: str, seed: int, noise: dict[str, float] | None = None) -> None:
     cv2.setNumThreads(1)  # one core per worker; W workers use W cores
     env = TabletopEnv(sim=sim, disturbance=None)
-    _WORKER.update(env=env, expert=ScriptedExpert(env, noise=noise), out=Path(out), seed=seed, noise=noise)
+    _WORKER.update(env=env, expert=ScriptedExpert(env, noise=noise), out=Path(out), seed=seed)
 
 
 def _close_worker() -> None:
@@ -111,8 +111,8 @@ def _run_job(job: Job) -> dict[str, Any]:
         meta = {"command": command.sentence, "task": command.task, "object": command.object,
                 "colour": command.colour, "seed": seed, "command_index": ci, "attempt": attempt,
                 "success": True, "expert": type(expert).__name__, **_scene_meta(env)}
-        if _WORKER.get("noise") is not None:
-            meta["expert_noise"] = _WORKER["noise"]
+        if expert.noise is not None:
+            meta["expert_noise"] = expert.noise.settings
         write_episode(out, name_of(job), result.frames, result.segs, result.states, result.actions, meta)
     return {"job": job, "success": result.success, "failure": result.failure, "steps": result.steps,
             "seconds": time.perf_counter() - t0}

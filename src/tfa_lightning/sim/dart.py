@@ -50,6 +50,11 @@ class PlanarOffset:
         self.std, self.corr = float(std), float(corr)
         self.reset(0)
 
+    @property
+    def settings(self) -> dict[str, float]:
+        """What a dataset records of it (``expert_noise`` in an episode's meta)."""
+        return {"std": self.std, "corr": self.corr}
+
     def reset(self, seed: int) -> None:
         self._rng = np.random.default_rng(np.random.SeedSequence([int(seed), NOISE_STREAM]))
         self.offset = np.zeros(3)  # the first target is the expert's own: every episode starts on its path

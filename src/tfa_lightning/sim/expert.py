@@ -117,18 +117,23 @@ class ScriptedExpert:
                 pos = pos + across * ((self.world.position(self.goal.uid) - pos) @ across)
             self._cmd_pos = pos
             yaw = self._yaw0 + (seg.yaw - self._yaw0) * s
-            q = self.world.robot.ik(pos, p.getQuaternionFromEuler([np.pi, 0.0, yaw]))
-        q = self._last[:7] + np.clip(q - self._last[:7], -JOINT_STEP_LIMIT, JOINT_STEP_LIMIT)
-        self._last = np.append(q, grip)
+            q = self._ik(pos, yaw)
+        self._last = np.append(self._limit_step(q), grip)
         if self.noise is None:
             return self._last.astype(np.float32)
         self.label = self._last.astype(np.float32)
         offset = self.noise.step()
         if pos is None:  # the way home is in joint space: left clean
             return self.label.copy()
-        noisy = self.world.robot.ik(pos + offset, p.getQuaternionFromEuler([np.pi, 0.0, yaw]))
-        noisy = self._last[:7] + np.clip(noisy - self._last[:7], -JOINT_STEP_LIMIT, JOINT_STEP_LIMIT)
-        return np.append(noisy, grip).astype(np.float32)
+        return np.append(self._limit_step(self._ik(pos + offset, yaw)), grip).astype(np.float32)
+
+    def _ik(self, pos: np.ndarray, yaw: float) -> np.ndarray:
+        """The arm's joints with the hand at ``pos``, pointing down, turned by ``yaw``."""
+        return self.world.robot.ik(pos, p.getQuaternionFromEuler([np.pi, 0.0, yaw]))
+
+    def _limit_step(self, q: np.ndarray) -> np.ndarray:
+        """``q`` at most JOINT_STEP_LIMIT per joint from the last target (no jump across an IK branch)."""
+        return self._last[:7] + np.clip(q - self._last[:7], -JOINT_STEP_LIMIT, JOINT_STEP_LIMIT)
 
     # ---------------------------------------------------------------- plan
     def _start_plan(self) -> None:
@@ -165,10 +170,9 @@ class ScriptedExpert:
             if seg.end is None:
                 path = np.stack([self._q0, HOME_JOINTS])
             else:  # the joints along the task-space path (IK is far from linear near the base)
-                path = np.stack([self._q0] + [self.world.robot.ik(
-                    self._pos0 + (seg.end - self._pos0) * s,
-                    p.getQuaternionFromEuler([np.pi, 0.0, self._yaw0 + (seg.yaw - self._yaw0) * s]))
-                    for s in np.linspace(0, 1, 9)[1:]])
+                path = np.stack([self._q0] + [self._ik(self._pos0 + (seg.end - self._pos0) * s,
+                                                       self._yaw0 + (seg.yaw - self._yaw0) * s)
+                                              for s in np.linspace(0, 1, 9)[1:]])
             rate = np.abs(np.diff(path, axis=0)).max() * (len(path) - 1)  # max |dq/ds| over the path
             # the cosine profile's peak step is pi/2 times its mean step
             need = int(np.ceil(np.pi / 2 * rate / MAX_JOINT_STEP))
