@@ -15,7 +15,7 @@ from tfa_lightning.core.commands import COMMANDS
 from tfa_lightning.sim.env import TabletopEnv
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
-INFO_KEYS = {"success", "lenient_success", "task_done", "at_home", "reached", "wrong_object", "moved", "rival_moved", "phase", "step", "state", "seg", "disturbances"}
+INFO_KEYS = {"success", "lenient_success", "task_done", "at_home", "reached", "wrong_object", "moved", "rival_moved", "phase", "progress", "step", "state", "seg", "disturbances"}
 
 
 @pytest.mark.slow

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from tfa_lightning.core.commands import COMMANDS
+from tfa_lightning.report.tables import STALL_STEPS
 from tfa_lightning.rollout.runner import run_episode
 from tfa_lightning.sim.env import TabletopEnv
 from tfa_lightning.sim.expert import ScriptedExpert
@@ -20,6 +21,30 @@ def test_expert_succeeds_on_every_command(env, command):
         assert r.success, (command.name, seed, r.failure, r.info)
         assert not r.info["wrong_object"]
         assert r.steps <= env.max_steps // 2, "the step limit must leave a learned policy room"
+        rec = r.record()  # done, and never a stand-still a stalled policy would show
+        assert rec["progress"] >= 1.0 and rec["still_steps"] < STALL_STEPS, rec
+
+
+class _Hold:
+    """Commands the joints where they are: the fixed point a stalled policy sits at."""
+
+    needs_state = True
+
+    def reset(self, command) -> None:
+        pass
+
+    def act(self, frame, state=None):
+        return state
+
+
+@pytest.mark.slow
+def test_the_record_tells_a_stalled_hand_and_how_far_the_task_got():
+    e = TabletopEnv(sim={"image_size": 16}, max_steps=25)
+    rec = run_episode(e, _Hold(), COMMANDS[7], 13).record()
+    e.close()
+    assert rec["failure"] == "never_reached" and rec["steps"] == 25
+    assert rec["still_steps"] >= 20  # all but the first steps, where the arm settles from its reset
+    assert abs(rec["progress"]) < 0.05
 
 
 @pytest.mark.slow

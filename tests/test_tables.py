@@ -241,8 +241,24 @@ def test_the_failure_table_counts_rivals_moved():
     recs[1]["rival_moved"], recs[2]["rival_moved"], recs[0]["rival_moved"] = True, False, False
     payload = {"meta": {"method": "tfa"}, "protocols": {"benign": {"episodes": recs, "aggregate": tables.aggregate(recs)}}}
     table = tables.markdown(tables.table_rows(payload))
-    assert "| never_reached | not_done | not_home | wrong_object | rival | not fired |" in table
-    assert "| benign | tfa | 0 | 0 | 0 | 2 | 1 | 0 |" in table
+    assert "| never_reached | not_done | stalled | short | not_home | wrong_object | rival | not fired |" in table
+    assert "| benign | tfa | 0 | 0 | ? | ? | 0 | 2 | 1 | 0 |" in table
     for r in recs:
         del r["rival_moved"]
-    assert "| benign | tfa | 0 | 0 | 0 | 2 | ? | 0 |" in tables.markdown(tables.table_rows(payload))
+    assert "| benign | tfa | 0 | 0 | ? | ? | 0 | 2 | ? | 0 |" in tables.markdown(tables.table_rows(payload))
+
+
+def test_the_failure_table_splits_unfinished_tasks_into_stalled_and_short():
+    """Of the not_done failures: stalled (the hand still STALL_STEPS steps in a row: a fixed point), else short
+    (the target SHORT of the way or further); the rest missed it. Other failures are not counted in either."""
+    push = commands_for_task("push")[0].sentence
+    kinds = [  # (failure, still_steps, progress)
+        ("not_done", tables.STALL_STEPS, 0.1), ("not_done", tables.STALL_STEPS - 1, tables.SHORT),
+        ("not_done", 0, 0.9), ("not_done", 3, tables.SHORT - 0.01), ("never_reached", 50, 0.0),
+    ]
+    recs = []
+    for i, (failure, still, progress) in enumerate(kinds):
+        recs.append(_rec(push, i, False, failure) | {"still_steps": still, "progress": progress})
+    recs.append(_rec(push, 9, True) | {"still_steps": 0, "progress": 1.8})
+    payload = {"meta": {"method": "tfa"}, "protocols": {"benign": {"episodes": recs, "aggregate": tables.aggregate(recs)}}}
+    assert "| benign | tfa | 1 | 4 | 1 | 2 | 0 | 0 | ? | 0 |" in tables.markdown(tables.table_rows(payload))

@@ -48,6 +48,10 @@ from tfa_lightning.core.seeds import RANGES, check_range, range_of
 
 FORMAT_VERSION = 2  # 2: strict success beside lenient_success, and the seed range (issue 9)
 FAILURE_PHASES = ("never_reached", "not_done", "not_home", "wrong_object")
+# A not_done failure "stalled" when its hand stood still (rollout.runner.STILL) this many steps in a row: the
+# policy at a fixed point. One that did not stall but got its target at least SHORT of the way stopped short.
+STALL_STEPS = 10
+SHORT = 0.5
 RESULT_FILES = ("results.json", "results.md", "results.csv")
 # (sim.world.WRONG_MOVE is 5 cm: tests/test_tables.py checks; importing sim here would load PyBullet,
 # which prints to stdout, into a command whose stdout is the table)
@@ -236,23 +240,42 @@ def markdown(rows: Sequence[dict[str, Any]]) -> str:
             + " | ".join(_fmt(row["cells"].get(c)) for c in cols)
             + f" | {_fmt(mean['lenient'] if mean else None)} |"
         )
-    # Failure phases of the counted episodes; "rival": the wrong_object failures that moved an object the
-    # command could have named (the command not followed, not a bystander knocked); "not fired": episodes
-    # of a disturbance protocol none struck.
-    heads = [*FAILURE_PHASES, "rival", "not fired"]
+    # Failure phases of the counted episodes. Of the not_done ones, "stalled" and "short" (STALL_STEPS,
+    # SHORT); of the wrong_object ones, "rival": those that moved an object the command could have named (the
+    # command not followed, not a bystander knocked); "not fired": episodes of a disturbance protocol none
+    # struck. "?": records from before the field.
+    heads = ["never_reached", "not_done", "stalled", "short", "not_home", "wrong_object", "rival", "not fired"]
     lines += ["", "| condition | method | " + " | ".join(heads) + " |", "|---|---|" + "---|" * len(heads)]
     for row in rows:
-        counts = [row["failures"][p] for p in FAILURE_PHASES] + [_rivals(row), row["not_fired"]]
+        fails = row["failures"]
+        counts = [fails["never_reached"], fails["not_done"], *_not_done_kinds(row), fails["not_home"], fails["wrong_object"],
+                  _rivals(row), row["not_fired"]]
         lines.append(f"| {row['condition']} | {row['method']} | " + " | ".join(map(str, counts)) + " |")
     return "\n".join(lines) + "\n"
 
 
-def _rivals(row: dict[str, Any]) -> int | str:
-    """wrong_object failures of a row's episodes that moved a rival; "?" for records from before the field."""
+def _failed(row: dict[str, Any], failure: str, field: str) -> list[dict[str, Any]] | None:
+    """A row's episodes (of all its replicates) that failed with ``failure``; None if none records ``field``."""
     records = [r for rep in row.get("replicates") or [row] for r in rep.get("records") or []]
-    if not any("rival_moved" in r for r in records):
-        return "?"
-    return sum(bool(r.get("rival_moved")) for r in records if not r["success"] and r["failure"] == "wrong_object")
+    if not any(field in r for r in records):
+        return None
+    return [r for r in records if not r["success"] and r["failure"] == failure]
+
+
+def _rivals(row: dict[str, Any]) -> int | str:
+    """wrong_object failures of a row's episodes that moved a rival."""
+    failed = _failed(row, "wrong_object", "rival_moved")
+    return "?" if failed is None else sum(bool(r.get("rival_moved")) for r in failed)
+
+
+def _not_done_kinds(row: dict[str, Any]) -> tuple[int | str, int | str]:
+    """(stalled, short) of a row's not_done failures."""
+    failed = _failed(row, "not_done", "still_steps")
+    if failed is None:
+        return "?", "?"
+    stalled = [r.get("still_steps", 0) >= STALL_STEPS for r in failed]
+    short = [not st and r.get("progress", 0.0) >= SHORT for st, r in zip(stalled, failed)]
+    return sum(stalled), sum(short)
 
 
 def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:

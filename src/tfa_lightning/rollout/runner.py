@@ -67,6 +67,10 @@ class EpisodeResult:
             "after_physical": list(self.info.get("after_physical", [])),
             "moved": list(self.info.get("moved", [])),
             "rival_moved": bool(self.info.get("rival_moved")),
+            # how an unfinished task ended: the most of it done (the target's push or lift as a fraction
+            # of what success needs), and the longest the hand stood still (a policy's fixed point)
+            "progress": round(float(self.info.get("best_progress", 0.0)), 3),
+            "still_steps": int(self.info.get("still_steps", 0)),
         }
 
 
@@ -89,6 +93,9 @@ def failure_phase(info: dict[str, Any]) -> str | None:
 
 
 _ARRAY_KEYS = ("seg", "state")
+# "Still": every arm joint's target within this of its measured angle. The arm's position control lags
+# its targets, so a moving arm (the expert's demonstrations, corners included) is never this close.
+STILL = 0.003  # rad
 
 
 def run_episode(env, policy: Policy, command: Command, seed: int, record: bool = False) -> EpisodeResult:
@@ -106,6 +113,7 @@ def run_episode(env, policy: Policy, command: Command, seed: int, record: bool =
     steps = 0
     phases = [info["phase"]] if "phase" in info else []
     last_reached = last_held = -1  # the last step at which the hand was at the target / the target held (lift)
+    best_progress, still, still_steps = 0.0, 0, 0
     while True:
         # A policy trained with joint sensing (needs_state) also reads the measured joints.
         act = policy.act(obs, state=info["state"]) if getattr(policy, "needs_state", False) else policy.act(obs)
@@ -116,8 +124,11 @@ def run_episode(env, policy: Policy, command: Command, seed: int, record: bool =
             states.append(info["state"])
             label = getattr(policy, "label", None)
             actions.append(action if label is None else np.asarray(label, dtype=np.float32))
+        still = still + 1 if np.abs(action[:7] - info["state"][:7]).max() < STILL else 0
+        still_steps = max(still_steps, still)
         obs, _, terminated, truncated, info = env.step(action)
         steps += 1
+        best_progress = max(best_progress, float(info.get("progress", 0.0)))
         ever_reached |= bool(info.get("reached"))
         ever_done |= bool(info.get("task_done"))
         if info.get("reached"):
@@ -131,6 +142,7 @@ def run_episode(env, policy: Policy, command: Command, seed: int, record: bool =
     last = {k: v for k, v in info.items() if k not in _ARRAY_KEYS}
     strikes = [d for d in info.get("disturbances", []) if d.get("kind") in PHYSICAL]
     last.update(ever_reached=ever_reached, ever_task_done=ever_done, phases=phases,
+                best_progress=best_progress, still_steps=still_steps,
                 after_physical=[{"kind": d["kind"], "step": int(d["step"]),
                                  "reached_again": last_reached > d["step"],
                                  "held_again": last_held > d["step"]} for d in strikes])

@@ -280,7 +280,8 @@ class TabletopWorld:
         ``lenient_success`` ignores the other objects (the paper's rule).
         """
         task = self.command.task
-        done = self.lift_height() >= LIFT_HEIGHT if task == "pick" else self.push_progress() >= PUSH_DISTANCE
+        amount, bar = (self.lift_height(), LIFT_HEIGHT) if task == "pick" else (self.push_progress(), PUSH_DISTANCE)
+        done = amount >= bar
         at_home = bool(np.linalg.norm(self.ee_position() - self.home_ee) <= self.home_tolerance)
         reached = self.reached()
         if done:
@@ -299,6 +300,7 @@ class TabletopWorld:
             "moved": sorted(self._moved),  # the other objects moved so far
             "rival_moved": any(self._moved.values()),  # one of them could have been the named object
             "phase": phase,
+            "progress": amount / bar,  # the target's lift or push now, as a fraction of what success needs
         }
 
     # --------------------------------------------------- disturbance support
