@@ -3,9 +3,8 @@
     python docs/results/session27-wotfa/not_done_anatomy.py RESULTS_JSON [CKPT]
 
 Reruns each not_done test episode with the checkpoint the results name (or CKPT), on the same scene seed and
-torch seed as the evaluation (it reproduces the failure), and sorts it into:
-
-as ``report.tables``' failure table does (its records have the fields since session 27):
+torch seed as the evaluation (it reproduces the failure), and sorts it as ``report.tables``' failure table
+does (its records have the fields since session 27):
 
 - ``stalled``: the hand stood still (``rollout.runner.STILL``) ``tables.STALL_STEPS`` steps in a row;
 - ``short``: not stalled, the target moved ``tables.SHORT`` of the way (7.5 cm of a push's 15) or further;
