@@ -262,3 +262,5 @@ def test_the_failure_table_splits_unfinished_tasks_into_stalled_and_short():
     recs.append(_rec(push, 9, True) | {"still_steps": 0, "progress": 1.8})
     payload = {"meta": {"method": "tfa"}, "protocols": {"benign": {"episodes": recs, "aggregate": tables.aggregate(recs)}}}
     assert "| benign | tfa | 1 | 4 | 1 | 2 | 0 | 0 | ? | 0 |" in tables.markdown(tables.table_rows(payload))
+    del recs[-1]["still_steps"]  # one record from before the field: no count rather than a short one
+    assert "| benign | tfa | 1 | 4 | ? | ? | 0 | 0 | ? | 0 |" in tables.markdown(tables.table_rows(payload))

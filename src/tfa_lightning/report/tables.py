@@ -255,9 +255,10 @@ def markdown(rows: Sequence[dict[str, Any]]) -> str:
 
 
 def _failed(row: dict[str, Any], failure: str, field: str) -> list[dict[str, Any]] | None:
-    """A row's episodes (of all its replicates) that failed with ``failure``; None if none records ``field``."""
+    """A row's episodes (of all its replicates) that failed with ``failure``; None unless all record ``field``
+    (a count over records from before it would be short)."""
     records = [r for rep in row.get("replicates") or [row] for r in rep.get("records") or []]
-    if not any(field in r for r in records):
+    if not records or not all(field in r for r in records):
         return None
     return [r for r in records if not r["success"] and r["failure"] == failure]
 
@@ -273,8 +274,8 @@ def _not_done_kinds(row: dict[str, Any]) -> tuple[int | str, int | str]:
     failed = _failed(row, "not_done", "still_steps")
     if failed is None:
         return "?", "?"
-    stalled = [r.get("still_steps", 0) >= STALL_STEPS for r in failed]
-    short = [not st and r.get("progress", 0.0) >= SHORT for st, r in zip(stalled, failed)]
+    stalled = [r["still_steps"] >= STALL_STEPS for r in failed]
+    short = [not st and r["progress"] >= SHORT for st, r in zip(stalled, failed)]
     return sum(stalled), sum(short)
 
 
