@@ -244,39 +244,30 @@ def markdown(rows: Sequence[dict[str, Any]]) -> str:
     # SHORT); of the wrong_object ones, "rival": those that moved an object the command could have named (the
     # command not followed, not a bystander knocked); "not fired": episodes of a disturbance protocol none
     # struck. "?": records from before the field.
-    heads = ["never_reached", "not_done", "stalled", "short", "not_home", "wrong_object", "rival", "not fired"]
+    heads = [h for p in FAILURE_PHASES for h in (p, *_PARTS.get(p, ()))] + ["not fired"]
     lines += ["", "| condition | method | " + " | ".join(heads) + " |", "|---|---|" + "---|" * len(heads)]
     for row in rows:
-        fails = row["failures"]
-        counts = [fails["never_reached"], fails["not_done"], *_not_done_kinds(row), fails["not_home"], fails["wrong_object"],
-                  _rivals(row), row["not_fired"]]
-        lines.append(f"| {row['condition']} | {row['method']} | " + " | ".join(map(str, counts)) + " |")
+        counts = [c for p in FAILURE_PHASES for c in (row["failures"][p], *(_parts(row, p) if p in _PARTS else ()))]
+        lines.append(f"| {row['condition']} | {row['method']} | " + " | ".join(map(str, counts + [row["not_fired"]])) + " |")
     return "\n".join(lines) + "\n"
 
 
-def _failed(row: dict[str, Any], failure: str, field: str) -> list[dict[str, Any]] | None:
-    """A row's episodes (of all its replicates) that failed with ``failure``; None unless all record ``field``
-    (a count over records from before it would be short)."""
+# The failure table's columns under a phase: the parts of its failures, from the records' fields.
+_PARTS = {"not_done": ("stalled", "short"), "wrong_object": ("rival",)}
+
+
+def _parts(row: dict[str, Any], phase: str) -> tuple[int | str, ...]:
+    """The counts of _PARTS[phase] over a row's episodes (all replicates) that failed in ``phase``; "?" unless
+    every record carries the fields they need (a count over records from before them would be short)."""
+    need = "still_steps" if phase == "not_done" else "rival_moved"
     records = [r for rep in row.get("replicates") or [row] for r in rep.get("records") or []]
-    if not records or not all(field in r for r in records):
-        return None
-    return [r for r in records if not r["success"] and r["failure"] == failure]
-
-
-def _rivals(row: dict[str, Any]) -> int | str:
-    """wrong_object failures of a row's episodes that moved a rival."""
-    failed = _failed(row, "wrong_object", "rival_moved")
-    return "?" if failed is None else sum(bool(r.get("rival_moved")) for r in failed)
-
-
-def _not_done_kinds(row: dict[str, Any]) -> tuple[int | str, int | str]:
-    """(stalled, short) of a row's not_done failures."""
-    failed = _failed(row, "not_done", "still_steps")
-    if failed is None:
-        return "?", "?"
+    if not records or not all(need in r for r in records):
+        return ("?",) * len(_PARTS[phase])
+    failed = [r for r in records if not r["success"] and r["failure"] == phase]
+    if phase == "wrong_object":
+        return (sum(bool(r["rival_moved"]) for r in failed),)
     stalled = [r["still_steps"] >= STALL_STEPS for r in failed]
-    short = [not st and r["progress"] >= SHORT for st, r in zip(stalled, failed)]
-    return sum(stalled), sum(short)
+    return sum(stalled), sum(not st and r["progress"] >= SHORT for st, r in zip(stalled, failed))
 
 
 def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
