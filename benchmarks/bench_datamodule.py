@@ -67,7 +67,7 @@ def datamodule(cfg, root: Path, masks: Path, workers: int, in_memory: bool = Fal
     dm = EpisodeDataModule(root, mode="windows", batch_size=int(d.batch_size), window=int(d.window),
                            subsample=int(d.subsample), num_workers=workers, pin_memory=bool(d.pin_memory),
                            in_memory=in_memory, mask_dir=masks, target_offset=int(d.target_offset),
-                           window_stride=d.window_stride)
+                           window_stride=d.window_stride, targets=str(d.targets))
     dm.setup("fit")
     return dm
 

@@ -23,7 +23,8 @@ import torch
 from _bench import finish, machine
 from bench_train_step import train_config
 
-from tfa_lightning.lit.datamodule import EpisodeDataModule
+from tfa_lightning.data.datasets import target_steps
+from tfa_lightning.lit.datamodule import EpisodeDataModule, trained_targets
 from tfa_lightning.rollout.policies import load_policy_checkpoint
 
 
@@ -38,8 +39,6 @@ def main() -> None:
     args = ap.parse_args()
     torch.manual_seed(0)
     module = load_policy_checkpoint(args.ckpt).train()  # the one safe reader; clear errors for a wrong file
-    info = module.hparams["data_info"]
-    offset = int(info.get("target_offset", 1))
     with tempfile.TemporaryDirectory() as tmp:
         data = train_config([f"scale={args.scale}"], tmp).data
     mask_dir = args.mask_dir
@@ -49,8 +48,8 @@ def main() -> None:
             raise SystemExit(f"{args.data}/masks has {len(caches)} mask caches: pick one with --mask-dir")
         mask_dir = caches[0]
     dm = EpisodeDataModule(args.data, mode="windows", batch_size=int(data.batch_size), window=int(data.window),
-                           subsample=int(data.subsample), mask_dir=mask_dir, target_offset=offset,
-                           window_stride=data.window_stride)
+                           subsample=int(data.subsample), mask_dir=mask_dir,
+                           window_stride=data.window_stride, **trained_targets(module.hparams))
     dm.setup()
 
     encoder = list(module.encoder.parameters())
@@ -71,7 +70,7 @@ def main() -> None:
     states, targets = [], []
     for e in dm.val_set.store.episodes:
         steps = np.arange(e.length)
-        targets.append(e.actions[np.minimum(steps + offset - 1, e.length - 1)])
+        targets.append(e.actions[target_steps(steps, e.length, dm.target_offset)])
         states.append(e.states)
     s, a = np.concatenate(states), np.concatenate(targets)
     mean_mse, copy_mse = float(((a - a.mean(0)) ** 2).mean()), float(((a - s) ** 2).mean())

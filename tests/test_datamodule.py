@@ -260,3 +260,32 @@ def test_target_offset_and_window_stride(push_dataset):
         np.testing.assert_allclose(dm.train_set[idx]["targets"].numpy() * std + mean, want, atol=1e-5)
     with pytest.raises(ValueError, match="target_offset"):
         EpisodeDataModule(push_dataset, mode="windows", target_offset=0)
+
+
+def test_delta_targets_are_the_target_minus_the_measured_joints_with_their_own_stats(push_dataset):
+    """targets=delta: targets[t] is the action sent k - 1 steps after frame t minus the joints measured at
+    frame t, normalised by the train split's delta statistics (not the joints'); data_info records both."""
+    absolute = EpisodeDataModule(push_dataset, mode="windows", batch_size=2, window=4, subsample=1, target_offset=3)
+    dm = EpisodeDataModule(push_dataset, mode="windows", batch_size=2, window=4, subsample=1, target_offset=3,
+                           targets="delta")
+    absolute.setup()
+    dm.setup()
+    info = dm.data_info
+    assert info["targets"] == "delta" and absolute.data_info["targets"] == "absolute"
+    assert absolute.data_info["target_stats"] == absolute.data_info["joint_stats"] == info["joint_stats"]
+    train = _raw(push_dataset, "train")
+    deltas = np.concatenate([e.actions[np.minimum(np.arange(e.length) + 2, e.length - 1)] - e.states for e in train])
+    np.testing.assert_allclose(info["target_stats"]["mean"], deltas.mean(0), rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(info["target_stats"]["std"], np.maximum(deltas.std(0), 1e-3), rtol=1e-4)
+    assert (np.array(info["target_stats"]["std"])[:7] < np.array(info["joint_stats"]["std"])[:7]).all()
+    mean, std = (np.array(info["target_stats"][k], np.float32) for k in ("mean", "std"))
+    j_mean, j_std = (np.array(info["joint_stats"][k], np.float32) for k in ("mean", "std"))
+    for idx in (0, len(dm.train_set) - 1):
+        i, start = dm.train_set.items[idx]
+        e, sample = train[i], dm.train_set[idx]
+        steps = start + np.arange(4)
+        want = e.actions[np.minimum(steps + 2, e.length - 1)] - e.states[steps]
+        np.testing.assert_allclose(sample["targets"].numpy() * std + mean, want, atol=1e-5)
+        np.testing.assert_allclose(sample["states"].numpy() * j_std + j_mean, e.states[steps], atol=1e-5)
+    with pytest.raises(ValueError, match=r"data.targets='relative': use one of \['absolute', 'delta'\]"):
+        EpisodeDataModule(push_dataset, mode="windows", targets="relative")

@@ -406,6 +406,30 @@ def test_policy_agent_actions_scale_state_and_reconstructions():
     assert np.isfinite(draws).all() and not np.allclose(draws[0], draws[1])
 
 
+def test_a_delta_target_policy_acts_the_measured_joints_plus_its_delta():
+    """data.targets=delta: the motor net's output is denormalised with the delta statistics and added to the
+    measured joints, so the agent needs the state; the same weights with absolute targets act the output alone."""
+    torch.manual_seed(0)
+    delta_stats = {"mean": [0.01] * 7 + [0.0], "std": [0.05] * 7 + [0.1]}
+    info = {**DATA_INFO, "targets": "delta", "target_stats": delta_stats}
+    module = LitPolicy(model_config("just_encoder"), info).eval()
+    plain = LitPolicy(model_config("just_encoder"), DATA_INFO).eval()
+    plain.load_state_dict(module.state_dict())
+    frames = _frames(3)
+    agent, absolute = PolicyAgent(module), PolicyAgent(plain)
+    assert agent.needs_state and not absolute.needs_state
+    agent.reset(COMMANDS[8])
+    absolute.reset(COMMANDS[8])
+    with pytest.raises(ValueError, match="data.targets=delta"):
+        agent.act(frames[0])
+    agent.reset(COMMANDS[8])
+    state = np.linspace(-1.0, 1.0, 8).astype(np.float32)
+    for f in frames:
+        normalised = (absolute.act(f) - np.array(JOINT_STATS["mean"])) / np.array(JOINT_STATS["std"])
+        want = state + normalised * np.array(delta_stats["std"]) + np.array(delta_stats["mean"])
+        np.testing.assert_allclose(agent.act(f, state=state), want, rtol=1e-5, atol=1e-5)
+
+
 def test_checkpoint_round_trip_and_agent_spec(tmp_path):
     torch.manual_seed(0)
     module = LitPolicy(model_config("wo_tfa"), DATA_INFO)
@@ -457,7 +481,7 @@ def test_agent_context_reads_the_training_window_from_a_zero_state():
         for t in range(len(frames)):
             window = mu[max(0, t - 2): t + 1][None]
             params, _ = module.motor(window)
-            expected = module.denormalise(params.mode()[:, -1])[0].numpy()
+            expected = module.denormalise_target(params.mode()[:, -1])[0].numpy()
             np.testing.assert_allclose(acted[t], expected, rtol=1e-5, atol=1e-6)
     carried = PolicyAgent(LitPolicy(model_config("just_encoder", agent_context=None), DATA_INFO).eval())
     carried.module.load_state_dict(module.state_dict())

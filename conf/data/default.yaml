@@ -8,6 +8,9 @@ window: ${scale.window}          # policy windows: steps per window
 subsample: ${scale.subsample}    # take every n-th recorded (10 Hz) step
 target_offset: ${experiment.data.target_offset}   # experiment: the policy learns the expert's joint target
                                                   # this many steps on (1: the next)
+targets: ${experiment.data.targets}   # experiment, beyond the paper: absolute (the paper: the joint target) |
+                                      # delta (the target minus the joints measured at the frame; at run time
+                                      # the agent adds the measured joints back: lit/policy.py, rollout/agent.py)
 window_stride: ${experiment.data.window_stride}   # experiment: training windows start every n steps (null: tiles)
 num_workers: 0                   # DataLoader workers (0 or 1 on 2 cores)
 pin_memory: false

@@ -32,4 +32,5 @@ policy:
   res_blocks: 0           # residual blocks after each deep stage of E and D (the paper's nets have 1)
 data:
   target_offset: 5        # learn the expert's joint target 0.5 s ahead: next-step targets let the policy stall
+  targets: absolute       # the motor net predicts the joint target (delta: the target minus the measured joints)
   window_stride: 4        # overlapping training windows (4x the windows of tiling)

@@ -22,4 +22,5 @@ policy:
   res_blocks: 1           # residual blocks after each deep stage of E and D
 data:
   target_offset: 1        # the next joint angles (the paper's target)
+  targets: absolute       # the joint angles themselves (the paper's)
   window_stride: null     # training windows tile the episodes

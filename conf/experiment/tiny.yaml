@@ -21,4 +21,5 @@ policy:
   res_blocks: 1
 data:
   target_offset: 2
+  targets: absolute
   window_stride: null

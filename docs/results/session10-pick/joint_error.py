@@ -41,7 +41,7 @@ def main() -> None:
         for batch in dm.val_dataloader():
             with torch.no_grad():
                 params = policy.motor_params(batch["frames"], batch["bow"], batch)
-                err = (policy.denormalise(params.mode()) - policy.denormalise(batch["targets"])).pow(2)
+                err = (policy.denormalise_target(params.mode()) - policy.denormalise_target(batch["targets"])).pow(2)
             total, n = total + err.sum((0, 1)), n + err.shape[0] * err.shape[1]
         per = total / n
         print(f"| {path} | " + " | ".join(f"{float(v):.4f}" for v in per) + f" | {float(per.mean()):.4f} |")

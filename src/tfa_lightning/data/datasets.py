@@ -10,7 +10,8 @@ Per subsample offset the windows tile the episode and the last one is aligned
 with its end, so every frame is seen once per epoch per offset (``window_stride`` <
 ``window``: overlapping training windows). ``targets[t]`` is the action sent
 ``target_offset - 1`` steps after frame t (1: the action taken at frame t, the next
-joint angles), ``states[t]`` the joints measured at frame t.
+joint angles), or with ``targets="delta"`` that action minus ``states[t]``, the joints
+measured at frame t; each normalised with its own train-split statistics.
 Frames (teacher): every ``subsample``-th frame of every episode.
 """
 
@@ -32,6 +33,9 @@ from tfa_lightning.data.manifest import MANIFEST, ManifestError, read_manifest
 
 MASK_LRU = 16  # mask files kept mapped per worker
 STD_FLOOR = 1e-3  # a joint that never moves (e.g. the gripper in push) must not blow up when normalised
+# What a policy's motor net predicts: the expert's joint target itself (the paper) or the target minus the
+# joints measured at the frame (beyond the paper; rollout/agent.py adds the measured joints back)
+TARGETS = ("absolute", "delta")
 
 
 def collect_command(root: Path | str, episodes_per_command: int | None = None, seed: int = 0,
@@ -175,6 +179,16 @@ class FrameDataset(Dataset):
                 "scene_words": self.scene[i][0], "scene_words_weight": self.scene[i][1]}
 
 
+def target_steps(steps: np.ndarray, length: int, target_offset: int) -> np.ndarray:
+    """The steps whose action the expert sent ``target_offset`` steps on from ``steps`` (1: the next
+    joint angles), clipped at the episode's end.
+
+    Targets further ahead keep a learned policy from stalling: a 0.1 s target differs
+    from the current pose by less than the policy's error, so "stay" becomes a fixed point.
+    """
+    return np.minimum(steps + target_offset - 1, length - 1)
+
+
 def window_starts(T: int, window: int, subsample: int, stride: int | None = None) -> list[int]:
     """First recorded steps of the windows of an episode of T steps (see the module docstring).
 
@@ -195,10 +209,15 @@ class WindowDataset(Dataset):
     """Window samples for the policy: ``window`` subsampled consecutive steps of one episode."""
 
     def __init__(self, store: EpisodeStore, window: int, subsample: int, mean: np.ndarray, std: np.ndarray,
-                 target_offset: int = 1, stride: int | None = None) -> None:
+                 target_offset: int = 1, stride: int | None = None, targets: str = "absolute",
+                 target_stats: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+        """``mean``, ``std``: the joint statistics that normalise ``states`` (and absolute targets);
+        ``target_stats``: the (mean, std) that normalise delta targets (:func:`target_stats`)."""
         self.store, self.window, self.subsample = store, window, subsample
-        self.target_offset = target_offset
+        self.target_offset, self.targets = target_offset, check_targets(targets)
         self.mean, self.std = mean.astype(np.float32), std.astype(np.float32)
+        t_mean, t_std = (mean, std) if target_stats is None else target_stats
+        self.t_mean, self.t_std = np.asarray(t_mean, np.float32), np.asarray(t_std, np.float32)
         self.items = [(i, s) for i, e in enumerate(store.episodes)
                       for s in window_starts(e.length, window, subsample, stride)]
 
@@ -206,21 +225,19 @@ class WindowDataset(Dataset):
         return len(self.items)
 
     def target_steps(self, steps: np.ndarray, length: int) -> np.ndarray:
-        """The action the expert sent ``target_offset`` steps on (1: the next joint angles).
-
-        Targets further ahead keep a learned policy from stalling: a 0.1 s target differs
-        from the current pose by less than the policy's error, so "stay" becomes a fixed point.
-        """
-        return np.minimum(steps + self.target_offset - 1, length - 1)
+        return target_steps(steps, length, self.target_offset)
 
     def __getitem__(self, idx: int) -> dict[str, torch.Tensor]:
         i, start = self.items[idx]
         e = self.store.episodes[i]
         steps = start + self.subsample * np.arange(self.window)
         frames = uint8_to_unit(np.stack([self.store.frame(i, int(t)) for t in steps]))
+        target = e.actions[self.target_steps(steps, e.length)]
+        if self.targets == "delta":
+            target = target - e.states[steps]
         sample = {"frames": torch.from_numpy(frames), **_command_keys(self.store.commands[i]),
                   "states": torch.from_numpy((e.states[steps] - self.mean) / self.std),
-                  "targets": torch.from_numpy((e.actions[self.target_steps(steps, e.length)] - self.mean) / self.std)}
+                  "targets": torch.from_numpy((target - self.t_mean) / self.t_std)}
         if self.store.mask_dir is not None:
             mask = self.store.mask(i, steps).astype(np.float32) * (1 / 255)
             sample["masks"] = torch.from_numpy(frames * mask[:, None])
@@ -232,3 +249,22 @@ def joint_stats(episodes: list[Episode]) -> tuple[np.ndarray, np.ndarray]:
     """Mean and std of the 8 joint values over the states and actions of ``episodes`` (the train split)."""
     values = np.concatenate([np.concatenate([e.states, e.actions]) for e in episodes]).astype(np.float64)
     return values.mean(0), np.maximum(values.std(0), STD_FLOOR)
+
+
+def check_targets(targets: str) -> str:
+    if targets not in TARGETS:
+        raise ValueError(f"data.targets={targets!r}: use one of {list(TARGETS)}")
+    return targets
+
+
+def target_stats(episodes: list[Episode], target_offset: int, targets: str,
+                 joints: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and std of what the motor net predicts over ``episodes`` (the train split): ``joints``
+    (:func:`joint_stats`) for absolute targets; for delta targets, those of the target ``target_offset``
+    steps on minus the joints at each step. A delta's std is its own (0.05-0.23 rad on push, half the
+    joints' spread): normalised by the joints' std, motion would be a small part of every target."""
+    if check_targets(targets) == "absolute":
+        return joints
+    deltas = np.concatenate([e.actions[target_steps(np.arange(e.length), e.length, target_offset)] - e.states
+                             for e in episodes]).astype(np.float64)
+    return deltas.mean(0), np.maximum(deltas.std(0), STD_FLOOR)

@@ -16,9 +16,11 @@ from tfa_lightning.data.datasets import (
     EpisodeStore,
     FrameDataset,
     WindowDataset,
+    check_targets,
     collect_command,
     joint_stats,
     open_manifest,
+    target_stats,
 )
 
 
@@ -39,7 +41,8 @@ class EpisodeDataModule(L.LightningDataModule):
                  mask_dir: str | Path | None = None, commands: list[str] | None = None,
                  episodes_per_command: int | None = None, collect_seed: int = 0, collect_workers: int = 2,
                  expert_noise: dict[str, float] | None = None,
-                 target_offset: int = 1, window_stride: int | None = None, robot_in_labels: bool = False) -> None:
+                 target_offset: int = 1, window_stride: int | None = None, robot_in_labels: bool = False,
+                 targets: str = "absolute") -> None:
         super().__init__()
         if mode not in ("frames", "windows"):
             raise ValueError(f"mode={mode!r}: use 'frames' (teacher) or 'windows' (policy)")
@@ -51,6 +54,7 @@ class EpisodeDataModule(L.LightningDataModule):
         self.mode, self.batch_size, self.window, self.subsample = mode, int(batch_size), int(window), int(subsample)
         self.num_workers, self.pin_memory, self.in_memory = int(num_workers), bool(pin_memory), bool(in_memory)
         self.target_offset, self.window_stride = int(target_offset), window_stride
+        self.targets = check_targets(targets)
         self.robot_in_labels = bool(robot_in_labels)
         self.mask_dir = Path(mask_dir) if mask_dir is not None else None
         self.commands = list(commands) if commands is not None else None
@@ -86,13 +90,15 @@ class EpisodeDataModule(L.LightningDataModule):
         if not train.episodes:
             raise ValueError(f"{self.root}: the train split has no episodes{' for ' + str(self.commands) if wanted else ''}")
         mean, std = joint_stats(train.episodes)
+        t_mean, t_std = target_stats(train.episodes, self.target_offset, self.targets, (mean, std))
         if self.mode == "frames":
             self.train_set, self.val_set = (FrameDataset(split_store, self.subsample, self.robot_in_labels)
                                              for split_store in (train, val))
         else:
             self.train_set = WindowDataset(train, self.window, self.subsample, mean, std, self.target_offset,
-                                           self.window_stride)
-            self.val_set = WindowDataset(val, self.window, self.subsample, mean, std, self.target_offset)
+                                           self.window_stride, self.targets, (t_mean, t_std))
+            self.val_set = WindowDataset(val, self.window, self.subsample, mean, std, self.target_offset,
+                                         targets=self.targets, target_stats=(t_mean, t_std))
             if len(self.train_set) == 0:
                 longest = max(e.length for e in train.episodes)
                 raise ValueError(f"{self.root}: no episode is long enough for window={self.window} x "
@@ -101,6 +107,8 @@ class EpisodeDataModule(L.LightningDataModule):
         self._info = {"vocab_size": len(VOCAB), "n_objects": len(OBJECT_CLASSES), "n_colours": len(COLOUR_CLASSES),
                       "image_size": int(train.image_size[0]), "target_offset": self.target_offset,
                       "joint_stats": {"mean": [float(v) for v in mean], "std": [float(v) for v in std]},
+                      "targets": self.targets,
+                      "target_stats": {"mean": [float(v) for v in t_mean], "std": [float(v) for v in t_std]},
                       "commands": sorted({c.sentence for c in train.commands})}  # what a teacher trained on
 
     @property
@@ -123,6 +131,13 @@ class EpisodeDataModule(L.LightningDataModule):
         return self._loader(self.val_set, train=False)
 
 
+def trained_targets(hparams: dict[str, Any]) -> dict[str, Any]:
+    """The windows' target settings a policy checkpoint (its ``hparams``) was trained with; checkpoints
+    from before ``data.targets`` predicted absolute targets."""
+    info = hparams["data_info"]
+    return {"target_offset": int(info.get("target_offset", 1)), "targets": info.get("targets", "absolute")}
+
+
 def policy_windows(hparams: dict[str, Any], root: str | Path, mask_dir: str | Path | None = None,
                    batch_size: int = 16, subsample: int = 1) -> EpisodeDataModule:
     """The windows DataModule of ``root`` that a policy checkpoint (its ``hparams``) was trained on: its
@@ -130,7 +145,6 @@ def policy_windows(hparams: dict[str, Any], root: str | Path, mask_dir: str | Pa
     scale trained (scale=cpu and scale=paper: 1). Set up: its validation windows are the ones the run
     logged its val/ figures on (they tile each episode; the train stride does not change them)."""
     dm = EpisodeDataModule(root, mode="windows", batch_size=batch_size, window=int(hparams["model"]["agent_context"]),
-                           subsample=subsample, mask_dir=mask_dir,
-                           target_offset=int(hparams["data_info"].get("target_offset", 1)))
+                           subsample=subsample, mask_dir=mask_dir, **trained_targets(hparams))
     dm.setup("fit")
     return dm

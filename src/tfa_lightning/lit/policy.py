@@ -214,6 +214,12 @@ class LitPolicy(pl.LightningModule):
         stats = data_info["joint_stats"]
         self.register_buffer("joint_mean", torch.tensor(stats["mean"], dtype=torch.float32), persistent=False)
         self.register_buffer("joint_std", torch.tensor(stats["std"], dtype=torch.float32), persistent=False)
+        # What the motor net predicts (data.targets): absolute joint targets (the paper; checkpoints from
+        # before the key) or targets minus the measured joints, each with its own train-split statistics
+        self.delta_targets = data_info.get("targets", "absolute") == "delta"
+        t_stats = data_info.get("target_stats", stats)
+        self.register_buffer("target_mean", torch.tensor(t_stats["mean"], dtype=torch.float32), persistent=False)
+        self.register_buffer("target_std", torch.tensor(t_stats["std"], dtype=torch.float32), persistent=False)
         self.register_buffer("batches_seen", torch.zeros((), dtype=torch.long))
 
     # ---- pieces shared by training_step and the plain-PyTorch benchmark loop ----
@@ -486,10 +492,12 @@ class LitPolicy(pl.LightningModule):
     def action_error(self, params: Any, targets: torch.Tensor) -> torch.Tensor:
         """Squared error of the MDN's mode against the expert's targets, denormalised (rad; gripper in
         [0, 1]), averaged per window: [B]."""
-        return (self.denormalise(params.mode()) - self.denormalise(targets)).pow(2).flatten(1).mean(1)
+        return (self.denormalise_target(params.mode()) - self.denormalise_target(targets)).pow(2).flatten(1).mean(1)
 
-    def denormalise(self, joints: torch.Tensor) -> torch.Tensor:
-        return joints * self.joint_std + self.joint_mean
+    def denormalise_target(self, target: torch.Tensor) -> torch.Tensor:
+        """The motor net's output in rad (gripper in [0, 1]): a joint target, or with delta targets the
+        target minus the measured joints (the error of either is the joint target's error)."""
+        return target * self.target_std + self.target_mean
 
     def normalise(self, joints: torch.Tensor) -> torch.Tensor:
         return (joints - self.joint_mean) / self.joint_std

@@ -16,7 +16,7 @@ from pathlib import Path
 import torch
 
 from tfa_lightning.core.commands import COMMANDS, Command, commands_for_task
-from tfa_lightning.lit.datamodule import EpisodeDataModule
+from tfa_lightning.lit.datamodule import EpisodeDataModule, trained_targets
 from tfa_lightning.lit.policy import load_policy
 
 
@@ -42,9 +42,8 @@ def command_gap(ckpt: str | Path, data: str | Path, window: int = 16, subsample:
     ``first``: only each episode's first window (from step 0, the arm at home: where only the command
     tells which object the arm will go to)."""
     module = load_policy(ckpt, flag="CKPT")
-    offset = int(module.hparams["data_info"].get("target_offset", 1))
     dm = EpisodeDataModule(data, mode="windows", batch_size=32, window=window, subsample=subsample,
-                           target_offset=offset)
+                           **trained_targets(module.hparams))
     dm.setup()
     if first:
         dm.val_set.items = [(i, start) for i, start in dm.val_set.items if start == 0]

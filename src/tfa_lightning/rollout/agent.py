@@ -31,7 +31,9 @@ class PolicyAgent:
     joint angles (rad) and gripper opening. With ``keep_reconstructions`` the
     last (x', m') is kept as uint8 images in ``last_reconstruction`` (m' is
     None for models without the masked branch). With ``use_state`` models,
-    ``act`` needs ``state=`` (the measured joints, ``info["state"]``). A blind
+    and models trained on delta targets (``data.targets=delta``: the action is the
+    measured joints plus the predicted delta), ``act`` needs ``state=`` (the measured
+    joints, ``info["state"]``). A blind
     policy (``model.blind``) gets a constant instead of the command
     (``LitPolicy.command_input``): its actions do not depend on ``reset``'s command.
     """
@@ -40,7 +42,7 @@ class PolicyAgent:
         self.module = module.eval()
         self.sample = module.cfg["sample_actions"] if sample is None else bool(sample)
         self.keep_reconstructions = keep_reconstructions
-        self.needs_state = bool(module.cfg["use_state"])
+        self.needs_state = bool(module.cfg["use_state"]) or module.delta_targets
         self.device = next(module.parameters()).device
         self.context = module.cfg.get("agent_context")
         self.state: LSTMState | None = None
@@ -69,8 +71,11 @@ class PolicyAgent:
         joints = None
         if self.needs_state:
             if state is None:
-                raise ValueError("this policy was trained with use_state=true: call act(frame, state=info['state'])")
-            joints = m.normalise(torch.as_tensor(state, dtype=torch.float32, device=self.device))[None]
+                raise ValueError("this policy was trained with use_state=true or data.targets=delta: "
+                                 "call act(frame, state=info['state'])")
+            measured = torch.as_tensor(state, dtype=torch.float32, device=self.device)[None]
+            if m.cfg["use_state"]:
+                joints = m.normalise(measured)
         if self.context:
             self.history = [*self.history[-(int(self.context) - 1):], (mu, joints)]
             z_seq = torch.stack([z for z, _ in self.history], dim=1)
@@ -85,7 +90,10 @@ class PolicyAgent:
                 raise ValueError(f"model {m.cfg['name']} has no generator: it cannot keep reconstructions")
             x_prime, m_prime = m.generator(mu, self.bow)
             self.last_reconstruction = (unit_to_uint8(x_prime[0]), None if m_prime is None else unit_to_uint8(m_prime[0]))
-        return m.denormalise(action)[0].cpu().numpy().astype(np.float32)
+        action = m.denormalise_target(action)
+        if m.delta_targets:
+            action = action + measured
+        return action[0].cpu().numpy().astype(np.float32)
 
 
 def agent_spec(module: LitPolicy, sample: bool | None = None) -> dict[str, Any]:
