@@ -263,18 +263,18 @@ def test_target_offset_and_window_stride(push_dataset):
 
 
 def test_delta_targets_are_the_target_minus_the_measured_joints_with_their_own_stats(push_dataset):
-    """targets=delta: targets[t] is the action sent k - 1 steps after frame t minus the joints measured at
-    frame t, normalised by the train split's delta statistics (not the joints'); data_info records both."""
-    absolute = EpisodeDataModule(push_dataset, mode="windows", batch_size=2, window=4, subsample=1, target_offset=3)
-    dm = EpisodeDataModule(push_dataset, mode="windows", batch_size=2, window=4, subsample=1, target_offset=3,
-                           targets="delta")
+    """targets=delta: targets[t] is the action sent at frame t minus the joints measured at frame t,
+    normalised by the train split's delta statistics (not the joints'); data_info records both. A delta
+    further ahead is refused: sent from the measured joints at every step, it would speed the arm up."""
+    absolute = EpisodeDataModule(push_dataset, mode="windows", batch_size=2, window=4, subsample=1)
+    dm = EpisodeDataModule(push_dataset, mode="windows", batch_size=2, window=4, subsample=1, targets="delta")
     absolute.setup()
     dm.setup()
     info = dm.data_info
     assert info["targets"] == "delta" and absolute.data_info["targets"] == "absolute"
     assert absolute.data_info["target_stats"] == absolute.data_info["joint_stats"] == info["joint_stats"]
     train = _raw(push_dataset, "train")
-    deltas = np.concatenate([e.actions[np.minimum(np.arange(e.length) + 2, e.length - 1)] - e.states for e in train])
+    deltas = np.concatenate([e.actions - e.states for e in train])
     np.testing.assert_allclose(info["target_stats"]["mean"], deltas.mean(0), rtol=1e-4, atol=1e-6)
     np.testing.assert_allclose(info["target_stats"]["std"], np.maximum(deltas.std(0), 1e-3), rtol=1e-4)
     assert (np.array(info["target_stats"]["std"])[:7] < np.array(info["joint_stats"]["std"])[:7]).all()
@@ -284,8 +284,10 @@ def test_delta_targets_are_the_target_minus_the_measured_joints_with_their_own_s
         i, start = dm.train_set.items[idx]
         e, sample = train[i], dm.train_set[idx]
         steps = start + np.arange(4)
-        want = e.actions[np.minimum(steps + 2, e.length - 1)] - e.states[steps]
+        want = e.actions[steps] - e.states[steps]
         np.testing.assert_allclose(sample["targets"].numpy() * std + mean, want, atol=1e-5)
         np.testing.assert_allclose(sample["states"].numpy() * j_std + j_mean, e.states[steps], atol=1e-5)
     with pytest.raises(ValueError, match=r"data.targets='relative': use one of \['absolute', 'delta'\]"):
         EpisodeDataModule(push_dataset, mode="windows", targets="relative")
+    with pytest.raises(ValueError, match="data.targets=delta with data.target_offset=5.*set data.target_offset=1"):
+        EpisodeDataModule(push_dataset, mode="windows", targets="delta", target_offset=5)

@@ -214,7 +214,7 @@ class WindowDataset(Dataset):
         """``mean``, ``std``: the joint statistics that normalise ``states`` (and absolute targets);
         ``target_stats``: the (mean, std) that normalise delta targets (:func:`target_stats`)."""
         self.store, self.window, self.subsample = store, window, subsample
-        self.target_offset, self.targets = target_offset, check_targets(targets)
+        self.target_offset, self.targets = target_offset, check_targets(targets, target_offset)
         self.mean, self.std = mean.astype(np.float32), std.astype(np.float32)
         t_mean, t_std = (mean, std) if target_stats is None else target_stats
         self.t_mean, self.t_std = np.asarray(t_mean, np.float32), np.asarray(t_std, np.float32)
@@ -251,9 +251,15 @@ def joint_stats(episodes: list[Episode]) -> tuple[np.ndarray, np.ndarray]:
     return values.mean(0), np.maximum(values.std(0), STD_FLOOR)
 
 
-def check_targets(targets: str) -> str:
+def check_targets(targets: str, target_offset: int = 1) -> str:
+    """``targets`` if it is one of TARGETS and can act with ``target_offset``: the agent sends the measured
+    joints plus a delta at every step, so a delta k steps ahead would move the arm about k times as fast
+    as the expert (session 28: with k = 5 the arm left the frame in every validation episode)."""
     if targets not in TARGETS:
         raise ValueError(f"data.targets={targets!r}: use one of {list(TARGETS)}")
+    if targets == "delta" and int(target_offset) != 1:
+        raise ValueError(f"data.targets=delta with data.target_offset={target_offset}: a delta target is sent "
+                         "from the measured joints at every step, so it must be the next one: set data.target_offset=1")
     return targets
 
 
@@ -263,7 +269,7 @@ def target_stats(episodes: list[Episode], target_offset: int, targets: str,
     (:func:`joint_stats`) for absolute targets; for delta targets, those of the target ``target_offset``
     steps on minus the joints at each step. A delta's std is its own (0.05-0.23 rad on push, half the
     joints' spread): normalised by the joints' std, motion would be a small part of every target."""
-    if check_targets(targets) == "absolute":
+    if check_targets(targets, target_offset) == "absolute":
         return joints
     deltas = np.concatenate([e.actions[target_steps(np.arange(e.length), e.length, target_offset)] - e.states
                              for e in episodes]).astype(np.float64)

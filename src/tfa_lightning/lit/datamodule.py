@@ -54,7 +54,7 @@ class EpisodeDataModule(L.LightningDataModule):
         self.mode, self.batch_size, self.window, self.subsample = mode, int(batch_size), int(window), int(subsample)
         self.num_workers, self.pin_memory, self.in_memory = int(num_workers), bool(pin_memory), bool(in_memory)
         self.target_offset, self.window_stride = int(target_offset), window_stride
-        self.targets = check_targets(targets)
+        self.targets = check_targets(targets, self.target_offset)
         self.robot_in_labels = bool(robot_in_labels)
         self.mask_dir = Path(mask_dir) if mask_dir is not None else None
         self.commands = list(commands) if commands is not None else None
