@@ -129,6 +129,9 @@ def test_bad_input_fails_before_any_work(data_root, tmp_path):
     bad_noise = run_train(["data.expert_noise.std=0.5", *TINY], tmp_path, tmp_path / "nodata", check=False)
     assert bad_noise.returncode != 0 and "data.expert_noise.std=0.5: use 0 (off) to 0.05 m" in bad_noise.stderr
     assert not (tmp_path / "nodata").exists()
+    bad_delta = run_train(["data.targets=delta", *TINY], tmp_path, tmp_path / "nodata", check=False)  # tiny: offset 2
+    assert bad_delta.returncode != 0 and "set data.target_offset=1" in bad_delta.stderr
+    assert not (tmp_path / "nodata").exists()
     assert not list((tmp_path / "outputs").glob("*"))  # and no stub outputs/<name>/ of the runs that failed
 
 

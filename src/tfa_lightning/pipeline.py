@@ -28,6 +28,7 @@ from tfa_lightning.core.checkpoints import read_checkpoint
 from tfa_lightning.core.commands import VOCAB, Command, commands_for_task, parse_command
 from tfa_lightning.core.cpu import cpu_settings
 from tfa_lightning.core.files import atomic_path, digest, json_bytes, write_json_atomic, write_text_atomic
+from tfa_lightning.data.datasets import check_targets
 from tfa_lightning.lit.loggers import ContinuingCSVLogger
 from tfa_lightning.lit.mask_cache import build_mask_cache
 from tfa_lightning.report import tables
@@ -255,6 +256,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     cpu_settings(int(cfg.torch_threads))  # and denormals flushed: trained weights otherwise slow each step ~1.5x
     out_dir = Path(HydraConfig.get().runtime.output_dir)
     commands = task_commands(cfg)  # bad words in task.commands fail here, before any work
+    check_targets(str(cfg.data.targets), int(cfg.data.target_offset))  # and a delta target that cannot act
     resume = resolve_resume(cfg, out_dir)
     if resume is not None and resume.finished and (out_dir / "summary.json").is_file():
         log.warning("%s holds a finished run (%d of %d epochs; %s): nothing to do, nothing changed. To train it "
