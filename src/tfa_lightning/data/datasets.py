@@ -267,8 +267,8 @@ def target_stats(episodes: list[Episode], target_offset: int, targets: str,
                  joints: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """Mean and std of what the motor net predicts over ``episodes`` (the train split): ``joints``
     (:func:`joint_stats`) for absolute targets; for delta targets, those of the target ``target_offset``
-    steps on minus the joints at each step. A delta's std is its own (0.05-0.23 rad on push, half the
-    joints' spread): normalised by the joints' std, motion would be a small part of every target."""
+    steps on minus the joints at each step (offset 1: :func:`check_targets`). A delta's std is its own, a
+    fraction of the joints' spread: normalised by the joints' std, motion would be a small part of every target."""
     if check_targets(targets, target_offset) == "absolute":
         return joints
     deltas = np.concatenate([e.actions[target_steps(np.arange(e.length), e.length, target_offset)] - e.states
