@@ -224,15 +224,12 @@ class WindowDataset(Dataset):
     def __len__(self) -> int:
         return len(self.items)
 
-    def target_steps(self, steps: np.ndarray, length: int) -> np.ndarray:
-        return target_steps(steps, length, self.target_offset)
-
     def __getitem__(self, idx: int) -> dict[str, torch.Tensor]:
         i, start = self.items[idx]
         e = self.store.episodes[i]
         steps = start + self.subsample * np.arange(self.window)
         frames = uint8_to_unit(np.stack([self.store.frame(i, int(t)) for t in steps]))
-        target = e.actions[self.target_steps(steps, e.length)]
+        target = e.actions[target_steps(steps, e.length, self.target_offset)]
         if self.targets == "delta":
             target = target - e.states[steps]
         sample = {"frames": torch.from_numpy(frames), **_command_keys(self.store.commands[i]),
