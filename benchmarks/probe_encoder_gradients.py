@@ -23,7 +23,7 @@ import torch
 from _bench import finish, machine
 from bench_train_step import train_config
 
-from tfa_lightning.data.datasets import target_steps
+from tfa_lightning.data.datasets import action_floors
 from tfa_lightning.lit.datamodule import EpisodeDataModule, trained_targets
 from tfa_lightning.rollout.policies import load_policy_checkpoint
 
@@ -67,13 +67,7 @@ def main() -> None:
         print(f"L_{term:6s} gradient norm on E over {len(v)} batches: mean {np.mean(v):8.3f} "
               f"(min {min(v):.3f}, max {max(v):.3f})")
 
-    states, targets = [], []
-    for e in dm.val_set.store.episodes:
-        steps = np.arange(e.length)
-        targets.append(e.actions[target_steps(steps, e.length, dm.target_offset)])
-        states.append(e.states)
-    s, a = np.concatenate(states), np.concatenate(targets)
-    mean_mse, copy_mse = float(((a - a.mean(0)) ** 2).mean()), float(((a - s) ** 2).mean())
+    copy_mse, mean_mse = action_floors(dm.val_set.store.episodes, dm.target_offset)
     print(f"val action error of the mean target: {mean_mse:.4f}; of copying the current joints: {copy_mse:.4f}")
     finish({"benchmark": "encoder_gradients", "ckpt": args.ckpt, "data": args.data, "scale": args.scale,
             "model": module.cfg["name"], "gd_weight": module.weights["gd"], "batches": len(next(iter(norms.values()))),

@@ -291,3 +291,9 @@ def test_delta_targets_are_the_target_minus_the_measured_joints_with_their_own_s
         EpisodeDataModule(push_dataset, mode="windows", targets="relative")
     with pytest.raises(ValueError, match="data.targets=delta with data.target_offset=5.*set data.target_offset=1"):
         EpisodeDataModule(push_dataset, mode="windows", targets="delta", target_offset=5)
+    from tfa_lightning.data.datasets import action_floors
+    copy, mean = action_floors(train, 3)  # a stand-still policy's error is the delta's second moment
+    ahead = np.concatenate([e.actions[np.minimum(np.arange(e.length) + 2, e.length - 1)] for e in train])
+    np.testing.assert_allclose(copy, ((ahead - np.concatenate([e.states for e in train])) ** 2).mean(), rtol=1e-6)
+    np.testing.assert_allclose(mean, ahead.var(0).mean(), rtol=1e-5)
+    assert action_floors(train, 1)[0] < copy  # the next target is nearer the joints than one 0.3 s on

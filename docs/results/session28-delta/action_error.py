@@ -15,19 +15,15 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
 import yaml
 
-from tfa_lightning.data.datasets import target_steps
+from tfa_lightning.data.datasets import action_floors
 from tfa_lightning.data.episode import read_episode
 
 
-def floors(root: Path, offset: int) -> tuple[float, float]:
+def val_episodes(root: Path) -> list:
     names = json.loads((root / "manifest.json").read_text())["split"]["val"]
-    eps = [read_episode(root / n, images=False, segs=False) for n in sorted(names)]
-    a = np.concatenate([e.actions[target_steps(np.arange(e.length), e.length, offset)] for e in eps])
-    s = np.concatenate([e.states for e in eps])
-    return float(((a - s) ** 2).mean()), float(((a - a.mean(0)) ** 2).mean())
+    return [read_episode(root / n, images=False, segs=False) for n in sorted(names)]
 
 
 def run_errors(run: Path) -> list[float]:
@@ -44,10 +40,11 @@ def main() -> None:
           "mean = the mean target")
     print(f"{'run':38s} {'targets':>8s} {'offset':>6s} {'epoch 0':>8s} {'last':>8s} {'lowest':>8s} {'copy':>7s} "
           f"{'mean':>7s} {'last / copy':>11s}")
+    episodes = val_episodes(Path(sys.argv[1]))  # read once for all runs
     for run in map(Path, sys.argv[2:]):
         info = yaml.safe_load((run / "csv" / "hparams.yaml").read_text())["data_info"]
         offset, targets = int(info.get("target_offset", 1)), info.get("targets", "absolute")
-        copy, mean = floors(Path(sys.argv[1]), offset)
+        copy, mean = action_floors(episodes, offset)
         v = run_errors(run)
         print(f"{run.name:38s} {targets:>8s} {offset:6d} {v[0]:8.4f} {v[-1]:8.4f} {min(v):8.4f} {copy:7.4f} "
               f"{mean:7.4f} {v[-1] / copy:11.2f}")

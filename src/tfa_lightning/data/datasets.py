@@ -271,3 +271,11 @@ def target_stats(episodes: list[Episode], target_offset: int, targets: str,
     deltas = np.concatenate([e.actions[target_steps(np.arange(e.length), e.length, target_offset)] - e.states
                              for e in episodes]).astype(np.float64)
     return deltas.mean(0), np.maximum(deltas.std(0), STD_FLOOR)
+
+
+def action_floors(episodes: list[Episode], target_offset: int) -> tuple[float, float]:
+    """Two floors for a policy's action error (rad^2, the mean over the 8 values) on ``episodes``: copying the
+    measured joints (a policy that stands still) and predicting the mean target ``target_offset`` steps on."""
+    a = np.concatenate([e.actions[target_steps(np.arange(e.length), e.length, target_offset)] for e in episodes])
+    s = np.concatenate([e.states for e in episodes])
+    return float(((a - s) ** 2).mean()), float(((a - a.mean(0)) ** 2).mean())
