@@ -4,6 +4,7 @@
 # their own seeds); other settings on an existing dataset are refused unless overwrite=true.
 defaults:
   - scale: cpu       # sets the image size (sim.image_size: ${scale.image_size})
+  - experiment: ${scale}   # the dataset's DART setting (experiment.data.expert_noise), as train.py's
   - task: push       # push | pick | all (conf/task/, as in train.yaml)
   - sim: default
   - _self_
@@ -17,10 +18,12 @@ data_root: ${oc.env:TFA_DATA_ROOT,${hydra:runtime.cwd}/data}
 out: ${data_root}/${task.name}_${scale.name}   # where train.py looks (conf/data/default.yaml)
 overwrite: false             # replace an existing dataset made with other settings
 # DART (sim/dart.py): the expert's hand pushed off its plan across the table while it acts (an
-# Ornstein-Uhlenbeck offset, stationary spread std metres, per-step correlation corr), its clean targets recorded
+# Ornstein-Uhlenbeck offset, stationary spread std metres, per-step correlation corr), its clean targets recorded.
+# The experiment's, as train.py's (cpu: std 0.02; paper, tiny: 0, clean demonstrations, the paper's);
+# expert_noise.std=0 collects clean ones at any scale.
 expert_noise:
-  std: 0.0                   # m; 0: off (clean demonstrations, the paper's)
-  corr: 0.9
+  std: ${experiment.data.expert_noise.std}     # m
+  corr: ${experiment.data.expert_noise.corr}
 verify: quick                # existing episodes: quick (files, PNG headers and ends, array shapes) | full (decode every frame)
 progress: true
 

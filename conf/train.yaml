@@ -5,7 +5,8 @@ defaults:
   - scale: cpu          # sizes (conf/scale)
   # The method's settings (conf/experiment): by default the experiment named like the scale;
   # any pair composes (scale=cpu experiment=paper: the paper's settings at cpu sizes; give it
-  # its own name=..., the run folder is named after the scale).
+  # its own name=..., the run folder is named after the scale, and its own data_root=...: its
+  # demonstrations are clean, the cpu experiment's DART).
   - experiment: ${scale}
   - task: push
   - sim: default

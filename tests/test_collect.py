@@ -220,3 +220,21 @@ def test_damaged_episodes_are_recollected_from_their_seeds(reference, sim, tmp_p
     full = collect_dataset(out, "push", N, 0, 1, sim, progress=False, verify="full")
     assert list(full["damaged"]) == [d] and "unreadable PNG" in full["damaged"][d]
     assert _hashes(out) == _hashes(ref)
+
+
+@pytest.mark.parametrize("choice", [[], ["scale=paper"], ["scale=tiny"], ["scale=cpu", "experiment=paper"],
+                                    ["task=pick", "expert_noise.std=0"]], ids=lambda c: " ".join(c) or "default")
+def test_collect_py_makes_the_dataset_train_py_expects(choice):
+    """The same choices give collect.py's out, count, seed and DART noise as train.py's data config (so a
+    dataset collected by hand is the one train.py reads, not refused as other settings)."""
+    from conftest import compose_train
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        collect = compose(config_name="collect", overrides=[*choice, "data_root=/nowhere"])
+    data = compose_train([("data." + c if c.startswith("expert_noise") else c) for c in choice] + ["data_root=/nowhere"]).data
+    noise = OmegaConf.to_container(collect.expert_noise, resolve=True)
+    assert (collect.out, collect.episodes_per_command, collect.seed, noise) == (
+        data.root, data.episodes_per_command, data.collect_seed, OmegaConf.to_container(data.expert_noise, resolve=True))
+    assert noise["std"] == (0.02 if not choice else 0.0)  # DART by default (experiment=cpu), clean otherwise

@@ -171,6 +171,9 @@ def test_configs_compose_with_the_method_settings_from_the_experiment(overrides)
         assert model["image_size"] == cfg.scale.image_size and model["blind"] is model["name"].endswith("_blind")
     assert (cfg.data.target_offset, cfg.data.window_stride) == (exp["data"]["target_offset"],
                                                                  exp["data"]["window_stride"])
+    assert OmegaConf.to_container(cfg.data.expert_noise, resolve=True) == exp["data"]["expert_noise"]
+    # DART demonstrations are the cpu experiment's (session 26); the paper's experiment keeps clean ones
+    assert exp["data"]["expert_noise"]["std"] == (0.02 if exp["name"] == "cpu" else 0.0)
 
 
 def test_no_setting_is_read_through_a_hidden_default():

@@ -21,6 +21,6 @@ in_memory: ${scale.data_in_memory}  # decode every frame once at setup instead o
 episodes_per_command: ${scale.episodes_per_command}
 collect_workers: 2
 collect_seed: 0
-expert_noise:                    # DART demonstrations (conf/collect.yaml): std 0 = off
-  std: 0.0
-  corr: 0.9
+expert_noise:                    # experiment: DART demonstrations (std 0 = off; cpu: 2 cm; paper, tiny: off)
+  std: ${experiment.data.expert_noise.std}
+  corr: ${experiment.data.expert_noise.corr}

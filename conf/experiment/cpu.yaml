@@ -1,7 +1,8 @@
 # The method's settings of the cpu experiment: the paper's method, tuned for scale=cpu's
 # sizes and budget (docs/STATUS.md). Every key is read by the four policies only
-# (conf/model/_policy_base.yaml, and conf/data/default.yaml for their training windows);
-# the teacher reads none. train.yaml picks the experiment named like the scale
+# (conf/model/_policy_base.yaml, and conf/data/default.yaml for their training windows),
+# but data.expert_noise, which makes the dataset (collect.py reads it too); the teacher reads
+# none. train.yaml picks the experiment named like the scale
 # (experiment: ${scale}); experiment=paper at scale=cpu runs the paper's settings at cpu sizes.
 name: cpu
 policy:
@@ -34,3 +35,10 @@ data:
   target_offset: 5        # learn the expert's joint target 0.5 s ahead: next-step targets let the policy stall
   targets: absolute       # the motor net predicts the joint target (delta: the target minus the measured joints)
   window_stride: 4        # overlapping training windows (4x the windows of tiling)
+  # DART demonstrations (sim/dart.py; beyond the paper): the expert's hand pushed off its plan by a drifting
+  # planar offset while it acts, its clean targets recorded. The dataset every run of this task and scale
+  # shares (collect.py and train.py both read it). TFA on push: 54.4 against 39.4% strict on clean data
+  # (two seeds each, paired p = 0.0079, docs/results/session26-dart/); 0.03 fails half the expert's attempts.
+  expert_noise:
+    std: 0.02             # m (0: off, clean demonstrations, the paper's)
+    corr: 0.9             # per-step correlation of the offset

@@ -1,5 +1,6 @@
 # The paper's method settings (REFERENCE.md): the authors' optimiser, loss weights and nets.
-# Read by the four policies only (conf/model/_policy_base.yaml, conf/data/default.yaml);
+# Read by the four policies only (conf/model/_policy_base.yaml, conf/data/default.yaml), but
+# data.expert_noise, which makes the dataset (collect.py reads it too);
 # picked by default at scale=paper (train.yaml: experiment: ${scale}).
 name: paper
 policy:
@@ -24,3 +25,6 @@ data:
   target_offset: 1        # the next joint angles (the paper's target)
   targets: absolute       # the joint angles themselves (the paper's)
   window_stride: null     # training windows tile the episodes
+  expert_noise:           # clean demonstrations (the paper's); cpu: DART
+    std: 0.0
+    corr: 0.9

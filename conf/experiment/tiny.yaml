@@ -23,3 +23,6 @@ data:
   target_offset: 2
   targets: absolute
   window_stride: null
+  expert_noise:           # clean demonstrations (the paper's); cpu: DART
+    std: 0.0
+    corr: 0.9
