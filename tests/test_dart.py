@@ -78,8 +78,9 @@ def test_a_noisy_dataset_records_its_noise_and_is_never_mixed_with_clean_demonst
     first = sorted(out.glob("episode_*"))[0]
     assert read_episode(first, images=False).meta["expert_noise"] == HARD
     before = (out / MANIFEST).read_text()
-    with pytest.raises(FileExistsError, match=r"expert_noise.std: 0.04 \(dataset\) vs '<unset>' \(asked\)"):
+    with pytest.raises(FileExistsError, match=r"expert_noise.std: 0.04 \(dataset\) vs '<unset>' \(asked\)") as e:
         collect_dataset(out, "push", 1, 0, 1, sim, progress=False)  # clean demonstrations into it
+    assert f"to use it as collected, pass expert_noise.std={HARD['std']} expert_noise.corr={HARD['corr']}" in str(e.value)
     assert (out / MANIFEST).read_text() == before
 
     # A failed attempt leaves no episode; its failure is kept, so a later check does not run it again.
@@ -91,6 +92,11 @@ def test_a_noisy_dataset_records_its_noise_and_is_never_mixed_with_clean_demonst
     clean = tmp_path / "push_clean"
     collect_dataset(clean, "push", 1, 0, 1, sim, progress=False, expert_noise={"std": 0.0, "corr": 0.9})
     assert "expert_noise" not in json.loads((clean / MANIFEST).read_text())["settings"]  # std 0: a clean dataset
+    # A clean dataset of before the cpu default became DART: the refusal says how to use it as it is, and that works.
+    with pytest.raises(FileExistsError, match=r"pass data.expert_noise.std=0.0 data.expert_noise.corr=0.9"):
+        collect_dataset(clean, "push", 1, 0, 1, sim, progress=False, expert_noise=NOISE,
+                        spelling={"out": "data_root", "overwrite": "data_overwrite", "expert_noise": "data.expert_noise"})
+    assert collect_dataset(clean, "push", 1, 0, 1, sim, progress=False, expert_noise={"std": 0.0, "corr": 0.9})["attempted"] == 0
 
 
 def test_the_suggested_collect_command_carries_the_noise(tmp_path):

@@ -169,9 +169,16 @@ def _check_existing(out: Path, settings: dict[str, Any], spelling: dict[str, str
         raise FileExistsError(f"{e}\nchoose another {other} or pass {replace} to replace it") from None
     if manifest["settings_hash"] != settings_hash(settings):
         diff = "\n  ".join(_settings_diff(manifest["settings"], settings))
+        # DART became scale=cpu's default in session 29: a clean dataset of before is usable as it was collected
+        had = manifest["settings"].get("expert_noise") or {"std": 0.0, "corr": settings.get("expert_noise", {}).get("corr", 0.9)}
+        same_but_noise = {k: v for k, v in manifest["settings"].items() if k != "expert_noise"} == {
+            k: v for k, v in settings.items() if k != "expert_noise"}
+        flag = spelling.get("expert_noise", "expert_noise")
+        as_it_is = (f"; to use it as collected, pass {flag}.std={had['std']} {flag}.corr={had['corr']}"
+                    if same_but_noise else "")
         raise FileExistsError(
             f"{out} holds a dataset collected with other settings:\n  {diff}\n"
-            f"to keep it, choose another {other}; to replace it, pass {replace}"
+            f"to keep it, choose another {other}; to replace it, pass {replace}{as_it_is}"
         )
 
 
