@@ -24,7 +24,8 @@ from tfa_lightning.rollout.collect import collect_dataset
 
 REPO = Path(__file__).resolve().parents[1]
 N = 2  # episodes per command
-OVERRIDES = ["task=push", f"episodes_per_command={N}", "seed=0", "sim.image_size=32", "progress=false"]
+# clean demonstrations (scale=cpu collects DART ones by default), as the in-process collections below
+OVERRIDES = ["task=push", f"episodes_per_command={N}", "seed=0", "sim.image_size=32", "expert_noise.std=0", "progress=false"]
 
 
 @pytest.fixture(scope="module")
