@@ -11,8 +11,8 @@ window: 16                 # policy training window (steps)
 subsample: 1               # frames subsampled from the 10 Hz recording (1: the agent's own rate)
 batch_size: 16
 policy_epochs: 20
-teacher_epochs: 5          # the attention "clicks" in epoch 1 and is settled by epoch 3 (push's white plate too since
-                           # model.batch_size 16, session 17)
+teacher_epochs: 5          # the attention "clicks" in epoch 1; push's white plate comes last and was still rising at
+                           # epoch 4 at all 8 seeds, clean or DART (session 29, docs/results/session29-teachers/)
 eval_episodes: 20          # closed-loop episodes per command in the final evaluation
 rollout_every: 10          # closed-loop rollouts (and best-checkpoint choice) every N epochs, and at the last:
                            # epochs 9 and 19 (every 5 cost 2 more checks, ~1.7 min; the best was epoch 19 in both
