@@ -11,7 +11,8 @@ defaults:
 ckpt: null           # a policy checkpoint (train.py writes them under <run>/checkpoints/)
 policy: null         # instead of ckpt: expert | blind_expert (knows all but the command) | random
 random_mode: uniform # random policy: uniform joint targets, or "walk" around home
-sample: null         # checkpoint policy: true = sample the MDN, false = most probable mean, null = as trained
+action: null         # checkpoint policy: how the action is read from the MDN: mode (the most probable component's
+                     # mean) | peak (the component mean of highest mixture density) | sample (a draw); null: as trained
 episodes: ${scale.eval_episodes}   # per command
 start_seed: 0        # evaluation seeds eval_seed(start_seed, command, episode, seed_range), never training seeds
 seed_range: test     # test: reported numbers; val: tuning (the range train.py's rollout checks choose on)

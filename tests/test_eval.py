@@ -150,6 +150,8 @@ def test_expert_and_random_floor_through_eval(tmp_path):
     assert agg["overall"]["k"] == 0 and agg["overall"]["n"] == 2 and sum(agg["failures"].values()) == 2
     with pytest.raises(ValueError, match="policy='oracle'"):
         policy_under_test(OmegaConf.create({"ckpt": None, "policy": "oracle", "random_mode": "uniform"}))
+    with pytest.raises(ValueError, match="action='best'.*peak"):  # before the checkpoint is read
+        policy_under_test(OmegaConf.create({"ckpt": "missing.ckpt", "policy": None, "action": "best"}))
 
 
 @pytest.mark.slow

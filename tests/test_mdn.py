@@ -2,6 +2,7 @@
 
 import math
 
+import pytest
 import torch
 from torch import distributions as D
 
@@ -48,6 +49,26 @@ def test_mode_is_the_mean_of_the_most_probable_component():
     mu = torch.arange(3 * 2, dtype=torch.float32).view(1, 3, 2)
     params = MDNParams(torch.log(torch.tensor([[0.2, 0.7, 0.1]])), mu, torch.ones(1, 3))
     torch.testing.assert_close(params.mode(), torch.tensor([[2.0, 3.0]]))
+
+
+def test_peak_is_the_component_mean_of_highest_mixture_density():
+    """A narrow component of less weight peaks above a broad one; two close components add up; the
+    bad rule name is a clear error."""
+    mu = torch.tensor([[[0.0, 0.0], [5.0, 5.0], [-5.0, -5.0], [-5.1, -5.0]]])
+    weights = torch.tensor([[0.40, 0.30, 0.15, 0.15]])
+    params = MDNParams(weights.log(), mu, torch.tensor([[1.0, 0.1, 0.3, 0.3]]))
+    torch.testing.assert_close(params.mode(), torch.tensor([[0.0, 0.0]]))  # the most weight, broad
+    torch.testing.assert_close(params.peak(), torch.tensor([[5.0, 5.0]]))  # 0.3 / 0.1^2 > 0.4 / 1^2
+    # without the narrow one: each of the two close components alone peaks below the broad 0.4, together above
+    sigma = torch.tensor([[1.0, 10.0, 0.7, 0.7]])
+    params = MDNParams(weights.log(), mu, sigma)
+    alone = MDNParams(weights[:, [0, 2]].log(), mu[:, [0, 2]], sigma[:, [0, 2]])
+    torch.testing.assert_close(alone.peak(), torch.tensor([[0.0, 0.0]]))
+    assert params.peak()[0, 0].item() <= -5.0 and params.peak()[0, 1].item() == -5.0
+    torch.testing.assert_close(params.action("peak"), params.peak())
+    torch.testing.assert_close(params.action("mode"), params.mode())
+    with pytest.raises(ValueError, match="model.action='top'.*peak"):
+        params.action("top")
 
 
 def test_sample_follows_the_mixture():

@@ -400,10 +400,19 @@ def test_policy_agent_actions_scale_state_and_reconstructions():
     agent.reset(COMMANDS[8])
     big = np.stack([agent.act(f) for f in _frames(4, size=48)])  # other frame sizes are resized
     assert big.shape == (4, 8) and np.isfinite(big).all()
-    sampler = PolicyAgent(module, sample=True)
+    sampler = PolicyAgent(module, action="sample")
     sampler.reset(COMMANDS[8])
     draws = np.stack([sampler.act(frames[0]) for _ in range(2)])
     assert np.isfinite(draws).all() and not np.allclose(draws[0], draws[1])
+    peak = PolicyAgent(module, action="peak")  # deterministic, and one of the component means
+    acts = []
+    for _ in range(2):
+        peak.reset(COMMANDS[8])
+        acts.append(np.stack([peak.act(f) for f in frames]))
+    np.testing.assert_array_equal(*acts)
+    assert np.isfinite(acts[0]).all() and not np.allclose(acts[0], first)  # another rule than the mode
+    with pytest.raises(ValueError, match="action='best'.*mode"):
+        PolicyAgent(module, action="best")
 
 
 def test_a_delta_target_policy_acts_the_measured_joints_plus_its_delta():
@@ -450,7 +459,19 @@ def test_checkpoint_round_trip_and_agent_spec(tmp_path):
     assert x_prime.shape == (2, 3, SIZE, SIZE) and m_prime is None  # w/o TFA has no masked branch
 
 
+def test_checkpoints_from_before_the_action_rule_keep_theirs():
+    """sample_actions true / false (checkpoints before model.action) load as a draw / the mode."""
+    for old, rule in ((True, "sample"), (False, "mode")):
+        cfg = model_config("just_encoder")
+        del cfg["action"]
+        module = LitPolicy({**cfg, "sample_actions": old}, DATA_INFO)
+        assert module.cfg["action"] == rule and "sample_actions" not in module.hparams["model"]
+        assert PolicyAgent(module).action == rule
+
+
 def test_clear_errors():
+    with pytest.raises(ValueError, match="model.action='top'"):
+        LitPolicy(model_config("tfa", action="top"), DATA_INFO)
     with pytest.raises(ValueError, match="image_size"):
         LitPolicy(model_config("tfa"), {**DATA_INFO, "image_size": 64})
     with pytest.raises(ValueError, match="use_generator"):

@@ -168,6 +168,7 @@ def test_configs_compose_with_the_method_settings_from_the_experiment(overrides)
         assert (model["optim"]["lr"], model["optim"]["scheduler"], model["loss_weights"]["gd"]) == (
             policy["lr"], policy["scheduler"], policy["gd_weight"])
         assert (model["visual_frames"], model["res_blocks"]) == (policy["visual_frames"], policy["res_blocks"])
+        assert model["action"] == policy["action"]
         assert model["image_size"] == cfg.scale.image_size and model["blind"] is model["name"].endswith("_blind")
     assert (cfg.data.target_offset, cfg.data.window_stride) == (exp["data"]["target_offset"],
                                                                  exp["data"]["window_stride"])

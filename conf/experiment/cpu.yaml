@@ -31,6 +31,7 @@ policy:
                           # more gradient than L_motor (50 : 40); at 0.1 the motor term leads (docs/STATUS.md)
   visual_frames: 2        # frames per window that G and D see (E and the motor see all)
   res_blocks: 0           # residual blocks after each deep stage of E and D (the paper's nets have 1)
+  action: mode            # run time: the mean of the most probable MDN component (the paper's)
 data:
   target_offset: 5        # learn the expert's joint target 0.5 s ahead: next-step targets let the policy stall
   targets: absolute       # the motor net predicts the joint target (delta: the target minus the measured joints)

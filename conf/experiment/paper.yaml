@@ -21,6 +21,7 @@ policy:
   gd_weight: 1.0          # L_G = L_GD + L_rec + L_prior + L_motor, as written
   visual_frames: null     # G and D see every frame of a window
   res_blocks: 1           # residual blocks after each deep stage of E and D
+  action: mode            # run time: the mean of the most probable MDN component
 data:
   target_offset: 1        # the next joint angles (the paper's target)
   targets: absolute       # the joint angles themselves (the paper's)

@@ -19,6 +19,7 @@ policy:
   gd_weight: 1.0
   visual_frames: null
   res_blocks: 1
+  action: mode
 data:
   target_offset: 2
   targets: absolute

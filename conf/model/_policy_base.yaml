@@ -85,4 +85,6 @@ epochs: ${scale.policy_epochs}
 # Run time: the motor net re-reads the last agent_context latents from a zero LSTM state each
 # step, as in training windows (null: carry the LSTM state through the episode, as the paper).
 agent_context: ${scale.window}
-sample_actions: false       # run time: mean of the most probable component (false) or a draw (true)
+# run time, how the action is read from the MDN (models/mdn.py ACTIONS): mode (the most probable component's
+# mean, the paper's) | peak (the component mean of highest mixture density) | sample (a draw)
+action: ${experiment.policy.action}

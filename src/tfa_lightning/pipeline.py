@@ -313,7 +313,7 @@ def final_evaluation(cfg: DictConfig, ckpt: Path, commands: Sequence[Command], o
     fe = cfg.final_eval
     sim = OmegaConf.to_container(cfg.sim, resolve=True)
     root = out_dir / "eval" / f"epoch_{epochs:03d}"
-    runs = [("policy", {"kind": "checkpoint", "path": str(ckpt), "sample": None}, str(cfg.model.name), int(fe.episodes))]
+    runs = [("policy", {"kind": "checkpoint", "path": str(ckpt), "action": None}, str(cfg.model.name), int(fe.episodes))]
     if int(fe.baseline_episodes) > 0:
         runs += [("expert", {"kind": "expert"}, "expert", int(fe.baseline_episodes)),
                  ("blind_expert", {"kind": "blind_expert"}, "blind_expert", int(fe.baseline_episodes)),
@@ -321,7 +321,8 @@ def final_evaluation(cfg: DictConfig, ckpt: Path, commands: Sequence[Command], o
     payloads = {}
     for folder, spec, method, episodes in runs:
         meta = {"method": method, "task": cfg.task.name, "ckpt": str(ckpt) if folder == "policy" else None,
-                "training_seed": int(cfg.seed) if folder == "policy" else None}  # tables merge over it
+                "training_seed": int(cfg.seed) if folder == "policy" else None,  # tables merge over it
+                "action": str(cfg.model.action) if folder == "policy" else None}
         payloads[folder] = run_protocols(spec, meta, commands, sim, {"benign": None}, root / folder,
                                          episodes=episodes, start_seed=int(fe.start_seed),
                                          workers=int(fe.workers), n_videos=2 if folder == "policy" else 0,

@@ -41,13 +41,14 @@ from tfa_lightning.models.augment import random_shift
 from tfa_lightning.models.discriminator import Discriminator, DiscriminatorOutput
 from tfa_lightning.models.encoder import Encoder, reparameterize
 from tfa_lightning.models.generator import Generator
+from tfa_lightning.models.mdn import check_action
 from tfa_lightning.models.motor import MotorNetwork
 from tfa_lightning.models.reconstruction_metrics import reconstruction_metrics, unit_centroid, where_metrics
 
 MODEL_KEYS = (
     "name", "use_generator", "use_discriminator", "use_masks", "use_prior", "use_state", "image_size", "width",
     "z_dim", "lstm_hidden", "mdn_components", "norm", "generator_command", "z_dropout", "mdn_sigma_min",
-    "loss_weights", "kl_per_pixel", "optim", "epochs", "sample_actions", "res_blocks", "visual_frames", "blind",
+    "loss_weights", "kl_per_pixel", "optim", "epochs", "action", "res_blocks", "visual_frames", "blind",
     "command_film", "masked_rec", "augment_shift", "encoder_keypoints", "where_shift", "generator_broadcast",
     "masked_detach", "masked_gd",
 )  # fmt: skip
@@ -64,6 +65,12 @@ def _plain(cfg: Mapping[str, Any], what: str) -> dict[str, Any]:
     if not isinstance(cfg, Mapping):
         raise TypeError(f"LitPolicy {what} must be a mapping (conf/model/*.yaml, dm.data_info), got {type(cfg)}")
     return copy.deepcopy(dict(cfg))
+
+
+def trained_action(model: Mapping[str, Any]) -> str:
+    """The model's run-time action rule (``models.mdn.ACTIONS``); checkpoints from before the key
+    have ``sample_actions``: true, a draw, or false, the most probable component's mean."""
+    return model.get("action") or ("sample" if model.get("sample_actions") else "mode")
 
 
 def _check(model: dict[str, Any], data_info: dict[str, Any]) -> None:
@@ -97,6 +104,7 @@ def _check(model: dict[str, Any], data_info: dict[str, Any]) -> None:
         raise ValueError(f"model.masked_rec={model['masked_rec']!r}: use one of {MASKED_REC}")
     if model["masked_gd"] not in MASKED_GD:
         raise ValueError(f"model.masked_gd={model['masked_gd']!r}: use one of {MASKED_GD}")
+    check_action(model["action"])
     if model["optim"]["scheduler"] not in ("none", "cosine"):
         raise ValueError(f"model.optim.scheduler={model['optim']['scheduler']!r}: use none or cosine")
 
@@ -180,6 +188,8 @@ class LitPolicy(pl.LightningModule):
         model.setdefault("generator_broadcast", False)  # and from before G's broadcast start
         model.setdefault("masked_detach", False)  # and from before m' could be kept out of E
         model.setdefault("masked_gd", "both")  # and from before D's masked head could skip G's weights
+        model["action"] = trained_action(model)  # and from before the rule had three choices
+        model.pop("sample_actions", None)
         _check(model, data_info)
         self.save_hyperparameters({"model": model, "data_info": data_info})
         self.automatic_optimization = False

@@ -4,7 +4,9 @@ N_G isotropic Gaussians (one sigma per component, as the authors' code):
 p(J) = sum_i alpha_i N(J; mu_i, sigma_i^2 I). Sigma is softplus(raw) plus a
 floor, so the NLL stays finite when a component collapses on a target; the
 NLL is a log-sum-exp over components. At run time the action is the mean of
-the most probable component (``mode``) or a draw (``sample``).
+the most probable component (``mode``), the component mean where the mixture's
+density is highest (``peak``: the mixture's mode among its means), or a draw
+(``sample``).
 """
 
 from __future__ import annotations
@@ -15,6 +17,17 @@ from typing import NamedTuple
 import torch
 import torch.nn.functional as F
 from torch import nn
+
+# How the run-time action is read from the mixture (model.action, eval.py action=): MDNParams' methods
+ACTIONS = ("mode", "peak", "sample")
+
+
+def check_action(rule: str, key: str = "model.action") -> str:
+    """``rule`` if it is one of ACTIONS, else a clear error naming ``key``."""
+    if rule not in ACTIONS:
+        raise ValueError(f"{key}={rule!r}: use one of {ACTIONS} (mode: the most probable component's mean; peak: the "
+                         "component mean of highest mixture density; sample: a draw)")
+    return rule
 
 
 class MDNParams(NamedTuple):
@@ -37,6 +50,21 @@ class MDNParams(NamedTuple):
         """Mean of the most probable component, [..., D]."""
         best = self.log_alpha.argmax(-1)
         return _pick(self.mu, best)
+
+    def peak(self) -> torch.Tensor:
+        """The component mean where the whole mixture's density is highest, [..., D].
+
+        Not always ``mode``'s: a narrow component can peak higher than a broader one of more weight, and
+        components that lie together add up. Measured on push (docs/results/session30-peak/): when the
+        policy stalls, the top two weights tie (0.16 / 0.16) and ``mode`` picks the one at the arm's pose.
+        """
+        k = self.mu.shape[-2]
+        density = torch.stack([self.log_prob(self.mu[..., i, :]) for i in range(k)], dim=-1)  # [..., K]
+        return _pick(self.mu, density.argmax(-1))
+
+    def action(self, rule: str) -> torch.Tensor:
+        """The action under ``rule`` (ACTIONS): ``mode()``, ``peak()`` or ``sample()``."""
+        return getattr(self, check_action(rule))()
 
     def sample(self, generator: torch.Generator | None = None) -> torch.Tensor:
         """One draw from the mixture, [..., D]."""

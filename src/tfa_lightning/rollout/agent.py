@@ -14,7 +14,7 @@ import torch
 from tfa_lightning.core.commands import Command
 from tfa_lightning.core.images import uint8_to_unit, unit_to_uint8
 from tfa_lightning.lit.policy import LitPolicy
-from tfa_lightning.models.mdn import MDNParams
+from tfa_lightning.models.mdn import MDNParams, check_action
 from tfa_lightning.models.motor import LSTMState
 
 
@@ -26,9 +26,9 @@ class PolicyAgent:
     from a zero LSTM state at every step, exactly what it saw in training (windows that
     start from a zero state); with ``context=None`` the LSTM state is carried from frame
     to frame for the whole episode. ``reset`` clears either. The
-    action is the mean of the most probable MDN component, or a draw with
-    ``sample=True`` (default: the model's ``sample_actions``), denormalised to
-    joint angles (rad) and gripper opening. With ``keep_reconstructions`` the
+    action is read from the MDN by ``action`` (``models.mdn.ACTIONS``: ``mode``, the most probable
+    component's mean; ``peak``, the component mean of highest mixture density; ``sample``, a draw;
+    default: the model's ``action``), denormalised to joint angles (rad) and gripper opening. With ``keep_reconstructions`` the
     last (x', m') is kept as uint8 images in ``last_reconstruction`` (m' is
     None for models without the masked branch). With ``use_state`` models,
     and models trained on delta targets (``data.targets=delta``: the action is the
@@ -38,9 +38,9 @@ class PolicyAgent:
     (``LitPolicy.command_input``): its actions do not depend on ``reset``'s command.
     """
 
-    def __init__(self, module: LitPolicy, sample: bool | None = None, keep_reconstructions: bool = False) -> None:
+    def __init__(self, module: LitPolicy, action: str | None = None, keep_reconstructions: bool = False) -> None:
         self.module = module.eval()
-        self.sample = module.cfg["sample_actions"] if sample is None else bool(sample)
+        self.action = check_action(module.cfg["action"] if action is None else action, key="action")
         self.keep_reconstructions = keep_reconstructions
         self.needs_state = bool(module.cfg["use_state"]) or module.delta_targets
         self.device = next(module.parameters()).device
@@ -84,7 +84,7 @@ class PolicyAgent:
             params = MDNParams(*(p[:, -1] for p in seq))
         else:
             params, self.state = m.motor.step(mu, self.state, joints)
-        action = params.sample() if self.sample else params.mode()
+        action = params.action(self.action)
         if self.keep_reconstructions:
             if m.generator is None:
                 raise ValueError(f"model {m.cfg['name']} has no generator: it cannot keep reconstructions")
@@ -96,12 +96,12 @@ class PolicyAgent:
         return action[0].cpu().numpy().astype(np.float32)
 
 
-def agent_spec(module: LitPolicy, sample: bool | None = None) -> dict[str, Any]:
+def agent_spec(module: LitPolicy, action: str | None = None) -> dict[str, Any]:
     """Plain hyper-parameters + a CPU state dict: picklable, so a rollout worker can rebuild the agent."""
     return {
         "hparams": copy.deepcopy(dict(module.hparams)),
         "state_dict": {k: v.detach().cpu().clone() for k, v in module.state_dict().items()},
-        "sample": sample,
+        "action": action,
     }
 
 
@@ -109,5 +109,5 @@ def agent_from_spec(spec: Mapping[str, Any], keep_reconstructions: bool = False)
     """The PolicyAgent that ``agent_spec`` described, on CPU."""
     module = LitPolicy(**spec["hparams"])
     module.load_state_dict(spec["state_dict"])
-    return PolicyAgent(module, sample=spec["sample"], keep_reconstructions=keep_reconstructions)
+    return PolicyAgent(module, action=spec["action"], keep_reconstructions=keep_reconstructions)
 

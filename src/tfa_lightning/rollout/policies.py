@@ -6,8 +6,8 @@ A policy spec is a plain dict, so it crosses a process boundary cheaply:
 - ``{"kind": "blind_expert"}``: the same expert acting on a random candidate object instead
   of the named one (the command-blind floor: it knows everything but the command);
 - ``{"kind": "random", "mode": "uniform"|"walk"}``: :class:`RandomPolicy` (the floor);
-- ``{"kind": "checkpoint", "path": PATH, "sample": None}``: a trained policy file
-  (``sample`` None: the model's own ``sample_actions``);
+- ``{"kind": "checkpoint", "path": PATH, "action": None}``: a trained policy file
+  (``action``: ``models.mdn.ACTIONS``, None: the model's own ``action``);
 - ``{"kind": "agent_spec", "spec": agent_spec(module)}``: a live LightningModule
   (the training callback), rebuilt by ``tfa_lightning.rollout.agent.agent_from_spec``.
 
@@ -115,7 +115,7 @@ def build_policy(spec: dict[str, Any], env):
     if kind == "random":
         return random_policy(env, mode=spec.get("mode", "uniform"))
     if kind == "checkpoint":
-        return PolicyAgent(load_policy_checkpoint(spec["path"]), sample=spec.get("sample"))
+        return PolicyAgent(load_policy_checkpoint(spec["path"]), action=spec.get("action"))
     if kind == "agent_spec":
         return agent_from_spec(spec["spec"])
     raise ValueError(f"policy spec needs kind in {POLICY_KINDS}, got {spec!r}")
