@@ -52,8 +52,9 @@ def main() -> None:
     print("|---" * (len(FAILURE_PHASES) + 3) + "|")
     for side, records in pooled.items():
         fail = Counter(r["failure"] for r in records if not r["success"])
+        known = all("still_steps" in r for r in records)  # records of before session 27 lack it
         stalled = sum(1 for r in records if not r["success"] and r["failure"] == "not_done"
-                      and r.get("still_steps", 0) >= STALL_STEPS)
+                      and r["still_steps"] >= STALL_STEPS) if known else "?"
         print(f"| {side} | {sum(bool(r['success']) for r in records)} | "
               + " | ".join(str(fail[p]) for p in FAILURE_PHASES) + f" | {stalled} |")
 
