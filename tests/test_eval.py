@@ -20,7 +20,7 @@ from torch.utils.data import DataLoader
 
 from tfa_lightning.lit.policy import LitPolicy
 from tfa_lightning.lit.teacher import LitTeacher
-from tfa_lightning.rollout.policies import read_policy_checkpoint
+from tfa_lightning.rollout.policies import build_policy, read_policy_checkpoint
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from eval import policy_under_test  # noqa: E402
@@ -111,11 +111,19 @@ def test_same_seeds_same_results_with_one_or_two_workers(policy_ckpt, tmp_path):
     assert [e["command"] for e in episodes] == [ONE, ONE] and all(e["steps"] <= 12 for e in episodes)
     assert episodes[0]["seed"] != episodes[1]["seed"]
     assert a["meta"]["method"] == "tfa" and a["meta"]["start_seed"] == 0
+    assert a["meta"]["action"] == "mode"  # the rule the checkpoint was trained with, recorded
     # The same folder again: refused before any work, nothing overwritten.
     before = (tmp_path / "w1" / "results.json").read_text()
     again = _eval(tmp_path, f"ckpt={policy_ckpt}", f"out={tmp_path / 'w1'}")
     assert again.returncode != 0 and "results already exist" in again.stderr
     assert (tmp_path / "w1" / "results.json").read_text() == before
+
+
+def test_the_action_rule_reaches_the_agent(policy_ckpt):
+    """eval.py's action= goes through the policy spec to the agent; null keeps the checkpoint's own."""
+    spec = {"kind": "checkpoint", "path": str(policy_ckpt)}
+    assert build_policy({**spec, "action": "peak"}, None).action == "peak"
+    assert build_policy({**spec, "action": None}, None).action == "mode"
 
 
 @pytest.mark.slow
