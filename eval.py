@@ -34,14 +34,15 @@ def policy_under_test(cfg: DictConfig) -> tuple[dict, dict]:
     from tfa_lightning.lit.policy import trained_action
     from tfa_lightning.models.mdn import check_action
 
-    if cfg.action is not None:
-        check_action(cfg.action, key="action")
+    action = cfg.get("action")  # null: the checkpoint's own rule
+    if action is not None:
+        check_action(action, key="action")
     path = Path(hydra.utils.to_absolute_path(cfg.ckpt))
     hp = read_policy_checkpoint(path, flag="ckpt")["hyper_parameters"]
-    spec = {"kind": "checkpoint", "path": str(path), "action": cfg.action}
+    spec = {"kind": "checkpoint", "path": str(path), "action": action}
     task = hp["model"].get("task") or hp["data_info"].get("task")
     return spec, {"method": hp["model"]["name"], "ckpt": str(path), "task": task,
-                  "action": cfg.action or trained_action(hp["model"]),
+                  "action": action or trained_action(hp["model"]),
                   "image_size": hp["data_info"].get("image_size"), "training_seed": hp["model"].get("training_seed")}
 
 
