@@ -55,8 +55,9 @@ class MDNParams(NamedTuple):
         """The component mean where the whole mixture's density is highest, [..., D].
 
         Not always ``mode``'s: a narrow component can peak higher than a broader one of more weight, and
-        components that lie together add up. Measured on push (docs/results/session30-peak/): when the
-        policy stalls, the top two weights tie (0.16 / 0.16) and ``mode`` picks the one at the arm's pose.
+        components that lie together add up. On push (docs/results/session30-peak/), when the policy stalls
+        the heaviest component sits on the arm's pose with a flat weight (0.25 against 0.20) and ``mode``
+        takes it; ``peak`` ended those stalls but did not raise success on validation seeds.
         """
         k = self.mu.shape[-2]
         density = torch.stack([self.log_prob(self.mu[..., i, :]) for i in range(k)], dim=-1)  # [..., K]
