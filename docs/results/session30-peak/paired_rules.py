@@ -5,7 +5,8 @@
 Ai, Bi: results.json files (or their folders) of one checkpoint under two settings (eval.py ``action=``),
 paired by (command, scene seed) on the scenes both hold. ``--exclude``: one results file per pair (a rollout
 check that chose the checkpoint) whose scenes are left out, so the pairing counts only scenes that chose
-nothing. One line per pair, then the pairs pooled, then each side's failures (``report.tables``' phases).
+nothing. One line per pair, then the pairs pooled, then each side's failures (``report.tables``' phases,
+not_done split into stalled and short as its failure table does).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import argparse
 from collections import Counter
 from pathlib import Path
 
-from tfa_lightning.report.tables import FAILURE_PHASES, STALL_STEPS, load_results, mcnemar
+from tfa_lightning.report.tables import FAILURE_PHASES, _parts, load_results, mcnemar
 
 
 def episodes(path: str) -> dict[tuple[str, int], dict]:
@@ -48,15 +49,14 @@ def main() -> None:
     print(f"| **pooled** | | {t['pairs']} | {100 * t['a_rate']:.1f} | {100 * t['b_rate']:.1f} | {t['a_only']} "
           f"| {t['b_only']} | {t['p']:.2g} |")
     print()
-    print("| side | success | " + " | ".join(FAILURE_PHASES) + " | stalled |")
-    print("|---" * (len(FAILURE_PHASES) + 3) + "|")
+    print("| side | success | " + " | ".join(FAILURE_PHASES) + " | stalled | short |")
+    print("|---" * (len(FAILURE_PHASES) + 4) + "|")
     for side, records in pooled.items():
         fail = Counter(r["failure"] for r in records if not r["success"])
-        known = all("still_steps" in r for r in records)  # records of before session 27 lack it
-        stalled = sum(1 for r in records if not r["success"] and r["failure"] == "not_done"
-                      and r["still_steps"] >= STALL_STEPS) if known else "?"
+        stalled, short = _parts({"records": records}, "not_done")  # the failure table's split of not_done
         print(f"| {side} | {sum(bool(r['success']) for r in records)} | "
-              + " | ".join(str(fail[p]) for p in FAILURE_PHASES) + f" | {stalled} |")
+              + " | ".join(str(fail[p]) for p in FAILURE_PHASES)
+              + f" | {stalled} | {short} |")
 
 
 if __name__ == "__main__":
