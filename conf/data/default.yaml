@@ -24,3 +24,5 @@ collect_seed: 0
 expert_noise:                    # experiment: DART demonstrations (std 0 = off; cpu: 2 cm; paper, tiny: off)
   std: ${experiment.data.expert_noise.std}
   corr: ${experiment.data.expert_noise.corr}
+dagger: []                       # beyond the paper: DAgger folders (python dagger.py ckpt=... out=DIR) whose
+                                 # episodes, a policy's own with the expert's labels, join the train split

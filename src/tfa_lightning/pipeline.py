@@ -28,7 +28,8 @@ from tfa_lightning.core.checkpoints import read_checkpoint
 from tfa_lightning.core.commands import VOCAB, Command, commands_for_task, parse_command
 from tfa_lightning.core.cpu import cpu_settings
 from tfa_lightning.core.files import atomic_path, digest, json_bytes, write_json_atomic, write_text_atomic
-from tfa_lightning.data.datasets import check_targets
+from tfa_lightning.data.datasets import check_dagger, check_targets
+from tfa_lightning.data.manifest import read_manifest
 from tfa_lightning.lit.loggers import ContinuingCSVLogger
 from tfa_lightning.lit.mask_cache import build_mask_cache
 from tfa_lightning.report import tables
@@ -96,6 +97,19 @@ def ensure_dataset(cfg: DictConfig) -> Path:
         expert_noise=plain(cfg.data.get("expert_noise")),
     )
     return root
+
+
+def dagger_roots(cfg: DictConfig) -> list[Path]:
+    """``data.dagger``: DAgger folders (dagger.py) whose episodes join the train split, each checked
+    against the run's demonstrations (``data.datasets.check_dagger``)."""
+    given = cfg.data.get("dagger") or []
+    if isinstance(given, str):
+        raise ValueError(f"data.dagger={given!r}: give a list of folders, data.dagger=[DIR] (or [A,B])")
+    roots = [Path(str(d)).expanduser().resolve() for d in given]
+    demos = read_manifest(Path(cfg.data.root))
+    for r in roots:
+        check_dagger(r, demos, Path(cfg.data.root))
+    return roots
 
 
 # ----------------------------------------------------------------------------- teacher
@@ -277,16 +291,21 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         _write_summary(out_dir, summary)
         return summary
 
+    dagger = dagger_roots(cfg)  # checked before the teacher trains
     mask_dir = None
     if cfg.model.get("use_masks"):
         teacher = ensure_teacher(cfg, root)
         mask_dir = build_mask_cache(teacher, root)
+        for extra in dagger:  # the same teacher's masks: the same key, in each folder
+            build_mask_cache(teacher, extra)
         summary.update(teacher_ckpt=str(teacher), mask_dir=str(mask_dir))
+    if dagger:
+        summary["dagger"] = [str(d) for d in dagger]
     # The policy starts from the same random state whether this run trained the shared teacher or found it.
     L.seed_everything(int(cfg.seed), workers=True)
 
     dm = instantiate(cfg.data, root=str(root), mode="windows", commands=[c.sentence for c in commands],
-                     mask_dir=None if mask_dir is None else str(mask_dir))
+                     mask_dir=None if mask_dir is None else str(mask_dir), dagger=[str(d) for d in dagger])
     dm.setup("fit")
     # eval.py reads the task and the training seed (tables merge over it) from the checkpoint
     model_cfg = dict(plain(cfg.model), task=cfg.task.name, training_seed=int(cfg.seed))

@@ -61,6 +61,25 @@ def open_manifest(root: Path, hint: str) -> dict[str, Any]:
         raise ManifestError(f"{e}\n  {hint}") from None
 
 
+def check_dagger(root: Path, demos: dict[str, Any], demos_root: Path) -> dict[str, Any]:
+    """The manifest of the DAgger folder ``root`` (``data.dagger``), checked against the demonstrations'
+    (``demos``, of ``demos_root``): the same task and frames, and scenes of another base seed."""
+    hint = f"make it with: python dagger.py ckpt=POLICY.ckpt out={root}"
+    theirs = open_manifest(root, hint)
+    s, d = theirs["settings"], demos["settings"]
+    if "dagger" not in s:
+        raise ManifestError(f"data.dagger: {root} is a dataset of demonstrations, not of DAgger episodes "
+                            f"(its settings have no 'dagger'); {hint}")
+    for key in ("task", "sim"):
+        if s.get(key) != d.get(key):
+            raise ManifestError(f"data.dagger: {root} has {key}={s.get(key)!r}, but the demonstrations "
+                                f"{demos_root} have {d.get(key)!r}; {hint} and the demonstrations' settings")
+    if s.get("seed") == d.get("seed"):
+        raise ManifestError(f"data.dagger: {root} was rolled out on the demonstrations' own scenes (seed "
+                            f"{s.get('seed')}, as {demos_root}); make it with another seed=...")
+    return theirs
+
+
 class EpisodeStore:
     """The episodes of one split: meta, states and actions in memory, images decoded on demand
     (``in_memory``: frames decoded once here, and the seg too where ``segs``; the policy's windows
@@ -69,12 +88,27 @@ class EpisodeStore:
     def __init__(self, paths: list[Path], in_memory: bool, mask_dir: Path | None, segs: bool = True) -> None:
         self.episodes = [read_episode(p, images=in_memory, segs=segs) for p in paths]
         self.commands: list[Command] = [e.command for e in self.episodes]
-        self.mask_dir = mask_dir
+        self.mask_dirs: list[Path | None] = [mask_dir] * len(self.episodes)  # per episode: stores of two datasets merge
         self._masks: OrderedDict[Path, np.ndarray] = OrderedDict()
         sizes = {tuple(e.meta["image_size"]) for e in self.episodes}
         if len(sizes) > 1:
             raise EpisodeError(paths[0].parent, f"episodes have different image sizes {sorted(sizes)}")
         self.image_size: tuple[int, int] = sizes.pop() if sizes else (0, 0)
+
+    def keep(self, indices: list[int]) -> None:
+        """Only these episodes, in this order."""
+        self.episodes = [self.episodes[k] for k in indices]
+        self.commands = [self.commands[k] for k in indices]
+        self.mask_dirs = [self.mask_dirs[k] for k in indices]
+
+    def extend(self, other: EpisodeStore) -> None:
+        """Append ``other``'s episodes (another dataset folder: DAgger's), each with its own mask folder."""
+        if other.episodes and self.episodes and other.image_size != self.image_size:
+            raise EpisodeError(other.episodes[0].path.parent, f"episodes of {other.image_size} px, but "
+                                                              f"{self.episodes[0].path.parent} has {self.image_size}")
+        self.episodes += other.episodes
+        self.commands += other.commands
+        self.mask_dirs += other.mask_dirs
 
     def frame(self, i: int, t: int) -> np.ndarray:
         e = self.episodes[i]
@@ -90,7 +124,7 @@ class EpisodeStore:
 
     def mask(self, i: int, steps: np.ndarray) -> np.ndarray:
         e = self.episodes[i]
-        path = self.mask_dir / f"{e.name}.npy"
+        path = self.mask_dirs[i] / f"{e.name}.npy"
         if path not in self._masks:  # a small LRU per worker: mapped mask files, reused across windows
             if len(self._masks) >= MASK_LRU:
                 self._masks.popitem(last=False)
@@ -235,7 +269,7 @@ class WindowDataset(Dataset):
         sample = {"frames": torch.from_numpy(frames), **_command_keys(self.store.commands[i]),
                   "states": torch.from_numpy((e.states[steps] - self.mean) / self.std),
                   "targets": torch.from_numpy((target - self.t_mean) / self.t_std)}
-        if self.store.mask_dir is not None:
+        if self.store.mask_dirs[i] is not None:
             mask = self.store.mask(i, steps).astype(np.float32) * (1 / 255)
             sample["masks"] = torch.from_numpy(frames * mask[:, None])
             sample["mask"] = torch.from_numpy(mask)  # the mask itself: where m' must match m (masked_rec)

@@ -16,6 +16,7 @@ from tfa_lightning.data.datasets import (
     EpisodeStore,
     FrameDataset,
     WindowDataset,
+    check_dagger,
     check_targets,
     collect_command,
     joint_stats,
@@ -34,6 +35,9 @@ class EpisodeDataModule(L.LightningDataModule):
     collect.py command suggested when the dataset is missing (they mirror conf/data).
     ``robot_in_labels`` (frames): the white robot arm counts among each scene's objects in the
     teacher's scene-level labels (conf/model/teacher.yaml).
+    ``dagger`` (windows): DAgger dataset folders (dagger.py: a policy's own episodes, the expert's labels)
+    whose every episode joins the train split; validation stays ``root``'s. With masks, each folder's
+    are in ``DIR/masks/<the same key as mask_dir>``.
     """
 
     def __init__(self, root: str | Path, mode: str = "frames", batch_size: int = 16, window: int = 16,
@@ -42,7 +46,7 @@ class EpisodeDataModule(L.LightningDataModule):
                  episodes_per_command: int | None = None, collect_seed: int = 0, collect_workers: int = 2,
                  expert_noise: dict[str, float] | None = None,
                  target_offset: int = 1, window_stride: int | None = None, robot_in_labels: bool = False,
-                 targets: str = "absolute") -> None:
+                 targets: str = "absolute", dagger: list[str] | None = None) -> None:
         super().__init__()
         if mode not in ("frames", "windows"):
             raise ValueError(f"mode={mode!r}: use 'frames' (teacher) or 'windows' (policy)")
@@ -58,6 +62,7 @@ class EpisodeDataModule(L.LightningDataModule):
         self.robot_in_labels = bool(robot_in_labels)
         self.mask_dir = Path(mask_dir) if mask_dir is not None else None
         self.commands = list(commands) if commands is not None else None
+        self.dagger = [Path(d) for d in (dagger or [])]
         self.hint = collect_command(self.root, episodes_per_command, collect_seed, collect_workers, expert_noise)
         self._info: dict[str, Any] | None = None
         self.train_set: Dataset | None = None
@@ -77,16 +82,24 @@ class EpisodeDataModule(L.LightningDataModule):
                 raise ValueError(f"commands {sorted(wanted - known)} are not in the dataset {self.root} "
                                  f"(it has {sorted(known)})")
 
-        def store(names: list[str]) -> EpisodeStore:
-            s = EpisodeStore([self.root / n for n in sorted(names)], self.in_memory, self.mask_dir,
+        def store(names: list[str], root: Path = self.root, mask_dir: Path | None = self.mask_dir) -> EpisodeStore:
+            s = EpisodeStore([root / n for n in sorted(names)], self.in_memory, mask_dir,
                              segs=self.mode == "frames")
             if wanted is not None:
-                keep = [k for k, c in enumerate(s.commands) if c.sentence in wanted]
-                s.episodes = [s.episodes[k] for k in keep]
-                s.commands = [s.commands[k] for k in keep]
+                s.keep([k for k, c in enumerate(s.commands) if c.sentence in wanted])
             return s
 
         train, val = store(split["train"]), store(split["val"])
+        self.dagger_info = []
+        for root in self.dagger if self.mode == "windows" else []:  # the teacher learns from demonstrations only
+            theirs = check_dagger(root, manifest, self.root)
+            self.dagger_info.append({"root": str(root), "settings_hash": theirs["settings_hash"],
+                                     "episodes": len(theirs["split"]["train"] + theirs["split"]["val"])})
+            masks = None if self.mask_dir is None else root / "masks" / self.mask_dir.name
+            if masks is not None and not masks.is_dir():
+                raise FileNotFoundError(f"data.dagger: {root} has no mask cache {masks.name}: build it with the "
+                                        "teacher first (train.py does)")
+            train.extend(store(theirs["split"]["train"] + theirs["split"]["val"], root, masks))
         if not train.episodes:
             raise ValueError(f"{self.root}: the train split has no episodes{' for ' + str(self.commands) if wanted else ''}")
         mean, std = joint_stats(train.episodes)
@@ -109,7 +122,8 @@ class EpisodeDataModule(L.LightningDataModule):
                       "joint_stats": {"mean": [float(v) for v in mean], "std": [float(v) for v in std]},
                       "targets": self.targets,
                       "target_stats": {"mean": [float(v) for v in t_mean], "std": [float(v) for v in t_std]},
-                      "commands": sorted({c.sentence for c in train.commands})}  # what a teacher trained on
+                      "commands": sorted({c.sentence for c in train.commands}),  # what a teacher trained on
+                      **({"dagger": self.dagger_info} if self.dagger_info else {})}
 
     @property
     def data_info(self) -> dict[str, Any]:

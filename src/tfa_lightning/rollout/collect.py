@@ -94,7 +94,7 @@ def _close_worker() -> None:
     _WORKER.clear()
 
 
-def _scene_meta(env) -> dict[str, Any]:
+def scene_meta(env) -> dict[str, Any]:
     world = env.unwrapped.world
     return {"renderer": world.renderer, "distractors": [f"{d.colour} {d.name}" for d in world.distractors]}
 
@@ -110,7 +110,7 @@ def _run_job(job: Job) -> dict[str, Any]:
     if result.success:
         meta = {"command": command.sentence, "task": command.task, "object": command.object,
                 "colour": command.colour, "seed": seed, "command_index": ci, "attempt": attempt,
-                "success": True, "expert": type(expert).__name__, **_scene_meta(env)}
+                "success": True, "expert": type(expert).__name__, **scene_meta(env)}
         if expert.noise is not None:
             meta["expert_noise"] = expert.noise.settings
         write_episode(out, name_of(job), result.frames, result.segs, result.states, result.actions, meta)
@@ -137,14 +137,14 @@ def _settings_diff(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
             for k in sorted(set(a) | set(b)) if a.get(k, "<unset>") != b.get(k, "<unset>")]
 
 
-def _clear(out: Path) -> None:
-    """Remove what collect writes (never anything else in ``out``)."""
+def clear_dataset(out: Path, also: tuple[str, ...] = ()) -> None:
+    """Remove what collect writes, and the files named in ``also`` (never anything else in ``out``)."""
     for p in out.iterdir():
-        if p.name in (MANIFEST, SUMMARY, FAILED, "masks") or p.name.startswith(("episode_", TMP_PREFIX, f".{MANIFEST}")):
+        if p.name in (MANIFEST, SUMMARY, FAILED, "masks", *also) or p.name.startswith(("episode_", TMP_PREFIX, f".{MANIFEST}")):
             shutil.rmtree(p) if p.is_dir() else p.unlink()
 
 
-def _remove_leftovers(out: Path) -> int:
+def remove_leftovers(out: Path) -> int:
     """Temp folders/files of killed writers."""
     leftovers = [p for p in out.iterdir() if p.name.startswith((TMP_PREFIX, f".{MANIFEST}", f".{SUMMARY}", f".{FAILED}"))]
     for p in leftovers:
@@ -152,7 +152,7 @@ def _remove_leftovers(out: Path) -> int:
     return len(leftovers)
 
 
-def _check_existing(out: Path, settings: dict[str, Any], spelling: dict[str, str]) -> None:
+def check_existing(out: Path, settings: dict[str, Any], spelling: dict[str, str]) -> None:
     """Refuse a folder that is not a dataset of these settings (nothing is written before this passes)."""
     if not out.is_dir():
         return
@@ -300,7 +300,7 @@ def collect_dataset(out: Path | str, task: str, episodes_per_command: int, seed:
         settings["pick_expert"] = PICK_EXPERT_VERSION
     out = Path(out).resolve()
     if not overwrite:
-        _check_existing(out, settings, spelling)
+        check_existing(out, settings, spelling)
     out.mkdir(parents=True, exist_ok=True)
 
     with open(out / LOCK, "w") as lock:
@@ -313,10 +313,10 @@ def collect_dataset(out: Path | str, task: str, episodes_per_command: int, seed:
                   f"another {spelling['out']}=DIR)", file=sys.stderr, flush=True)
             fcntl.flock(lock, fcntl.LOCK_EX)
         if overwrite:
-            _clear(out)
+            clear_dataset(out)
         else:
-            _check_existing(out, settings, spelling)  # again, under the lock
-        leftovers = _remove_leftovers(out)
+            check_existing(out, settings, spelling)  # again, under the lock
+        leftovers = remove_leftovers(out)
         done, damaged = _existing_episodes(out, commands, verify)
         reused = {ci: len(a) for ci, a in done.items()}
         failed = _known_failures(out, settings, done)

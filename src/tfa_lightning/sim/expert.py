@@ -131,6 +131,15 @@ class ScriptedExpert:
         """The arm's joints with the hand at ``pos``, pointing down, turned by ``yaw``."""
         return self.world.robot.ik(pos, p.getQuaternionFromEuler([np.pi, 0.0, yaw]))
 
+    joints_for = _ik  # public: DAgger's labeller (sim.dagger) aims at the points of this plan the same way
+
+    def plan(self) -> list[Segment]:
+        """This scene's plan (made now if no act has made it yet): what the demonstration follows in
+        time, and DAgger's labeller (``sim.dagger``) as a path."""
+        if self._plan is None:
+            self._start_plan()
+        return list(self._plan)
+
     def _limit_step(self, q: np.ndarray) -> np.ndarray:
         """``q`` at most JOINT_STEP_LIMIT per joint from the last target (no jump across an IK branch)."""
         return self._last[:7] + np.clip(q - self._last[:7], -JOINT_STEP_LIMIT, JOINT_STEP_LIMIT)
