@@ -1,7 +1,8 @@
 """python docs/results/session32-dagger/epochs_for_steps.py DEMOS DAGGER [--epochs 20]
 
 The policy epochs that give a run on demonstrations + DAgger episodes the optimiser steps of a run on
-the demonstrations alone for --epochs (scale=cpu's windows: 16 steps, subsample 1, batch 16): the
+the demonstrations alone for --epochs (scale=cpu, experiment=cpu: windows of 16 steps every 4, subsample 1,
+target offset 5, batch 16): the
 train windows of each, and the epoch count, rounded.
 """
 
@@ -13,7 +14,7 @@ from tfa_lightning.lit.datamodule import EpisodeDataModule
 
 def train_batches(root: str, dagger: list[str], batch_size: int = 16) -> tuple[int, int]:
     dm = EpisodeDataModule(root, mode="windows", batch_size=batch_size, window=16, subsample=1, target_offset=5,
-                           dagger=dagger or None)
+                           window_stride=4, dagger=dagger or None)
     dm.setup()
     return len(dm.train_set), math.ceil(len(dm.train_set) / batch_size)
 
