@@ -29,7 +29,8 @@ from tfa_lightning.sim.expert import JOINT_STEP_LIMIT, ScriptedExpert
 from tfa_lightning.sim.robot import HOME_JOINTS
 from tfa_lightning.sim.world import PUSH_DISTANCE
 
-LOOKAHEAD = 1.5  # steps of the expert's speed along its path (calibrated on its own states: tests/test_dagger.py)
+LOOKAHEAD = 1.5  # steps of the expert's speed along its path (session 31: 1.5 and 2 finish pushes alike, 1.5 agrees
+                 # closer with the expert on its own states; tests/test_dagger.py checks 1.5)
 PUSH_SLACK = 0.06  # m: how far the label may run along the push ahead of the target's own travel (the start is 4 cm behind it)
 HOME_STEP = 0.08  # rad per step on the way home (joint space), about the expert's own
 TASKS = ("push",)
