@@ -264,3 +264,21 @@ def test_the_failure_table_splits_unfinished_tasks_into_stalled_and_short():
     assert "| benign | tfa | 1 | 4 | 1 | 2 | 0 | 0 | ? | 0 |" in tables.markdown(tables.table_rows(payload))
     del recs[-1]["still_steps"]  # one record from before the field: no count rather than a short one
     assert "| benign | tfa | 1 | 4 | ? | ? | 0 | 0 | ? | 0 |" in tables.markdown(tables.table_rows(payload))
+
+
+def test_the_failure_table_tells_a_failed_grasp_from_a_failed_lift_on_pick():
+    """On pick, of the not_done failures, "held" counts those whose hand held the target at some step (the world's
+    phase "lift": the grasp closed on it, then the lift failed) apart from those that never closed on it; a
+    push table has no such column, and records without the phases show "?"."""
+    pick = commands_for_task("pick")[0].sentence
+    phases = [["approach", "grasp"], ["approach", "grasp", "lift", "grasp"], ["approach", "grasp", "lift"]]
+    recs = [_rec(pick, i, False, "not_done") | {"still_steps": 0, "progress": 0.2, "phases": ph}
+            for i, ph in enumerate(phases)]
+    recs.append(_rec(pick, 5, True) | {"still_steps": 0, "progress": 1.0, "phases": ["approach", "grasp", "lift",
+                                                                                        "return", "done"]})
+    payload = {"meta": {"method": "tfa"}, "protocols": {"benign": {"episodes": recs, "aggregate": tables.aggregate(recs)}}}
+    table = tables.markdown(tables.table_rows(payload))
+    assert "| never_reached | not_done | stalled | short | held | not_home | wrong_object | rival | not fired |" in table
+    assert "| benign | tfa | 0 | 3 | 0 | 0 | 2 | 0 | 0 | ? | 0 |" in table
+    del recs[0]["phases"]
+    assert "| benign | tfa | 0 | 3 | ? | ? | ? | 0 | 0 | ? | 0 |" in tables.markdown(tables.table_rows(payload))

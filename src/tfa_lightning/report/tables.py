@@ -244,30 +244,47 @@ def markdown(rows: Sequence[dict[str, Any]]) -> str:
     # SHORT); of the wrong_object ones, "rival": those that moved an object the command could have named (the
     # command not followed, not a bystander knocked); "not fired": episodes of a disturbance protocol none
     # struck. "?": records from before the field.
-    heads = [h for p in FAILURE_PHASES for h in (p, *_PARTS.get(p, ()))] + ["not fired"]
+    # On pick, "held" too: of the not_done ones, those that held the target at some step (a grasp that failed in
+    # the lift: dropped or taken) against the rest, which never closed on it (the grasp phase).
+    parts = _PARTS_PICK if any(_is_pick(r) for row in rows for r in _records(row)) else _PARTS
+    heads = [h for p in FAILURE_PHASES for h in (p, *parts.get(p, ()))] + ["not fired"]
     lines += ["", "| condition | method | " + " | ".join(heads) + " |", "|---|---|" + "---|" * len(heads)]
     for row in rows:
-        counts = [c for p in FAILURE_PHASES for c in (row["failures"][p], *(_parts(row, p) if p in _PARTS else ()))]
+        counts = [c for p in FAILURE_PHASES for c in (row["failures"][p], *(_parts(row, p, parts) if p in parts else ()))]
         lines.append(f"| {row['condition']} | {row['method']} | " + " | ".join(map(str, counts + [row["not_fired"]])) + " |")
     return "\n".join(lines) + "\n"
 
 
 # The failure table's columns under a phase: the parts of its failures, from the records' fields.
 _PARTS = {"not_done": ("stalled", "short"), "wrong_object": ("rival",)}
+_PARTS_PICK = {"not_done": ("stalled", "short", "held"), "wrong_object": ("rival",)}
 
 
-def _parts(row: dict[str, Any], phase: str) -> tuple[int | str, ...]:
-    """The counts of _PARTS[phase] over a row's episodes (all replicates) that failed in ``phase``; "?" unless
-    every record carries the fields they need (a count over records from before them would be short)."""
-    need = "still_steps" if phase == "not_done" else "rival_moved"
-    records = [r for rep in row.get("replicates") or [row] for r in rep.get("records") or []]
-    if not records or not all(need in r for r in records):
-        return ("?",) * len(_PARTS[phase])
+def _records(row: dict[str, Any]) -> list[dict[str, Any]]:
+    """A row's episode records, over all its replicates (training seeds)."""
+    return [r for rep in row.get("replicates") or [row] for r in rep.get("records") or []]
+
+
+def _is_pick(record: dict[str, Any]) -> bool:
+    return parse_command(record["command"]).task == "pick"
+
+
+def _parts(row: dict[str, Any], phase: str, parts: dict[str, tuple[str, ...]] = _PARTS) -> tuple[int | str, ...]:
+    """The counts of ``parts[phase]`` over a row's episodes (all replicates) that failed in ``phase``; "?"
+    unless every record carries the fields they need (a count over records from before them would be short)."""
+    held = "held" in parts[phase]
+    need = ("rival_moved",) if phase == "wrong_object" else ("still_steps", "phases") if held else ("still_steps",)
+    records = _records(row)
+    if not records or not all(k in r for r in records for k in need):
+        return ("?",) * len(parts[phase])
     failed = [r for r in records if not r["success"] and r["failure"] == phase]
     if phase == "wrong_object":
         return (sum(bool(r["rival_moved"]) for r in failed),)
     stalled = [r["still_steps"] >= STALL_STEPS for r in failed]
-    return sum(stalled), sum(not st and r["progress"] >= SHORT for st, r in zip(stalled, failed))
+    counts = sum(stalled), sum(not st and r["progress"] >= SHORT for st, r in zip(stalled, failed))
+    if held:  # the world's phase was "lift" (the target in the hand) at some step
+        counts += (sum("lift" in r["phases"] for r in failed),)
+    return counts
 
 
 def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
