@@ -7,7 +7,8 @@ in ``factors`` (``factors=[light,table,camera,distractors]`` or ``all``), and
 writes results.json / results.md / results.csv into the run folder. Each
 protocol is saved as it finishes: the same command with the same ``out=``
 after a kill runs only the protocols still missing.
-``policy=expert|blind_expert|random`` gives Table 1's ceiling and floors through the same
+``ee_floor=0.01`` keeps a trained policy's joint targets with the grasp point at least 1 cm above the table
+(``sim.guard``; beyond the paper). ``policy=expert|blind_expert|random`` gives Table 1's ceiling and floors through the same
 runner (blind_expert: the expert acting on a random candidate object, knowing all but the command).
 Scenes come from the test seed range (``seed_range=val`` for tuning: ``core.seeds``).
 """
@@ -29,21 +30,28 @@ def policy_under_test(cfg: DictConfig) -> tuple[dict, dict]:
     if cfg.policy is not None:
         if cfg.policy not in ("expert", "blind_expert", "random"):
             raise ValueError(f"policy={cfg.policy!r}: use expert, blind_expert or random (or ckpt=PATH)")
+        if cfg.get("ee_floor") is not None:
+            raise ValueError(f"ee_floor={cfg.ee_floor!r} applies to a trained policy (ckpt=PATH), not policy={cfg.policy}")
         spec = {"kind": cfg.policy, "mode": cfg.random_mode}
         return spec, {"method": cfg.policy, "task": "push"}
     from tfa_lightning.lit.policy import trained_action
     from tfa_lightning.models.mdn import check_action
+    from tfa_lightning.sim.guard import check_floor
 
     action = cfg.get("action")  # null: the checkpoint's own rule
     if action is not None:
         check_action(action, key="action")
+    floor = check_floor(cfg.get("ee_floor"), key="ee_floor")  # before the checkpoint is read, like action
     path = Path(hydra.utils.to_absolute_path(cfg.ckpt))
     hp = read_policy_checkpoint(path, flag="ckpt")["hyper_parameters"]
     spec = {"kind": "checkpoint", "path": str(path), "action": action}
     task = hp["model"].get("task") or hp["data_info"].get("task")
-    return spec, {"method": hp["model"]["name"], "ckpt": str(path), "task": task,
-                  "action": action or trained_action(hp["model"]),
-                  "image_size": hp["data_info"].get("image_size"), "training_seed": hp["model"].get("training_seed")}
+    meta = {"method": hp["model"]["name"], "ckpt": str(path), "task": task,
+            "action": action or trained_action(hp["model"]),
+            "image_size": hp["data_info"].get("image_size"), "training_seed": hp["model"].get("training_seed")}
+    if floor is not None:  # in the results' settings only when set: results made before the option still resume
+        spec["ee_floor"] = meta["ee_floor"] = floor
+    return spec, meta
 
 
 def held_out_factors(factors) -> list[str]:

@@ -13,6 +13,8 @@ policy: null         # instead of ckpt: expert | blind_expert (knows all but the
 random_mode: uniform # random policy: uniform joint targets, or "walk" around home
 action: null         # checkpoint policy: how the action is read from the MDN: mode (the most probable component's
                      # mean) | peak (the component mean of highest mixture density) | sample (a draw); null: as trained
+ee_floor: null       # m: a trained policy's joint targets kept with the grasp point at least this high above the table
+                     # (sim/guard.py; beyond the paper; session 33). The expert pushes at 1.7-2.1 cm, grasps at 1.1-3 cm
 episodes: ${scale.eval_episodes}   # per command
 start_seed: 0        # evaluation seeds eval_seed(start_seed, command, episode, seed_range), never training seeds
 seed_range: test     # test: reported numbers; val: tuning (the range train.py's rollout checks choose on)

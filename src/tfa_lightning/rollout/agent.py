@@ -4,7 +4,7 @@ plain, picklable spec a rollout worker rebuilds it from."""
 from __future__ import annotations
 
 import copy
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import cv2
@@ -35,11 +35,14 @@ class PolicyAgent:
     measured joints plus the predicted delta), ``act`` needs ``state=`` (the measured
     joints, ``info["state"]``). A blind
     policy (``model.blind``) gets a constant instead of the command
-    (``LitPolicy.command_input``): its actions do not depend on ``reset``'s command.
+    (``LitPolicy.command_input``): its actions do not depend on ``reset``'s command. ``floor``, a callable
+    on the 8-vector (``sim.guard.TableFloor``), post-processes every action (beyond the paper; off by default).
     """
 
-    def __init__(self, module: LitPolicy, action: str | None = None, keep_reconstructions: bool = False) -> None:
+    def __init__(self, module: LitPolicy, action: str | None = None, keep_reconstructions: bool = False,
+                 floor: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
         self.module = module.eval()
+        self.floor = floor
         self.action = check_action(module.cfg["action"] if action is None else action, key="action")
         self.keep_reconstructions = keep_reconstructions
         self.needs_state = bool(module.cfg["use_state"]) or module.delta_targets
@@ -93,7 +96,8 @@ class PolicyAgent:
         action = m.denormalise_target(action)
         if m.delta_targets:
             action = action + measured
-        return action[0].cpu().numpy().astype(np.float32)
+        action = action[0].cpu().numpy().astype(np.float32)
+        return action if self.floor is None else self.floor(action)
 
 
 def agent_spec(module: LitPolicy, action: str | None = None) -> dict[str, Any]:
@@ -105,9 +109,9 @@ def agent_spec(module: LitPolicy, action: str | None = None) -> dict[str, Any]:
     }
 
 
-def agent_from_spec(spec: Mapping[str, Any], keep_reconstructions: bool = False) -> PolicyAgent:
+def agent_from_spec(spec: Mapping[str, Any], keep_reconstructions: bool = False, floor=None) -> PolicyAgent:
     """The PolicyAgent that ``agent_spec`` described, on CPU."""
     module = LitPolicy(**spec["hparams"])
     module.load_state_dict(spec["state_dict"])
-    return PolicyAgent(module, action=spec["action"], keep_reconstructions=keep_reconstructions)
+    return PolicyAgent(module, action=spec["action"], keep_reconstructions=keep_reconstructions, floor=floor)
 

@@ -11,6 +11,9 @@ A policy spec is a plain dict, so it crosses a process boundary cheaply:
 - ``{"kind": "agent_spec", "spec": agent_spec(module)}``: a live LightningModule
   (the training callback), rebuilt by ``tfa_lightning.rollout.agent.agent_from_spec``.
 
+A trained policy's spec may add ``"ee_floor": metres`` (``eval.py ee_floor=``): its joint targets are kept
+with the grasp point that high above the table at least (``sim.guard.TableFloor``; beyond the paper).
+
 The world's true state reaches only the expert; the others see the frame alone.
 """
 
@@ -27,6 +30,8 @@ from tfa_lightning.core.commands import Command
 from tfa_lightning.lit.policy import load_policy as load_policy_checkpoint  # re-exported: eval.py, tests
 from tfa_lightning.rollout.agent import PolicyAgent, agent_from_spec
 from tfa_lightning.sim.expert import ScriptedExpert
+from tfa_lightning.sim.guard import TableFloor, check_floor
+from tfa_lightning.sim.world import TABLE_Z
 
 POLICY_KINDS = ("expert", "blind_expert", "random", "checkpoint", "agent_spec")
 
@@ -100,14 +105,24 @@ def check_spec(spec: dict[str, Any]) -> dict[str, Any]:
     kind = spec.get("kind") if isinstance(spec, dict) else None
     if kind not in POLICY_KINDS:
         raise ValueError(f"policy spec needs kind in {POLICY_KINDS}, got {spec!r}")
+    _floor(spec, build=False)
     if kind == "checkpoint":
         read_policy_checkpoint(spec["path"])
     return spec
 
 
+def _floor(spec: dict[str, Any], build: bool = True) -> TableFloor | None:
+    """The spec's ``ee_floor`` checked (a trained policy's only), and built unless ``build`` is false."""
+    floor = check_floor(spec.get("ee_floor"))
+    if floor is not None and spec["kind"] not in ("checkpoint", "agent_spec"):
+        raise ValueError(f"ee_floor={floor!r} applies to a trained policy (ckpt=...), not to policy={spec['kind']}")
+    return TableFloor(floor, TABLE_Z, (0.0, 0.0, TABLE_Z)) if floor is not None and build else None
+
+
 def build_policy(spec: dict[str, Any], env):
     """The policy a spec describes, for ``env`` (called once per worker)."""
     kind = spec["kind"]
+    floor = _floor(spec)
     if kind == "expert":
         return expert_policy(env)
     if kind == "blind_expert":
@@ -115,7 +130,7 @@ def build_policy(spec: dict[str, Any], env):
     if kind == "random":
         return random_policy(env, mode=spec.get("mode", "uniform"))
     if kind == "checkpoint":
-        return PolicyAgent(load_policy_checkpoint(spec["path"]), action=spec.get("action"))
+        return PolicyAgent(load_policy_checkpoint(spec["path"]), action=spec.get("action"), floor=floor)
     if kind == "agent_spec":
-        return agent_from_spec(spec["spec"])
+        return agent_from_spec(spec["spec"], floor=floor)
     raise ValueError(f"policy spec needs kind in {POLICY_KINDS}, got {spec!r}")
