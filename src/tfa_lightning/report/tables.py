@@ -561,8 +561,8 @@ def comparisons(rows: Sequence[dict[str, Any]], pairs: Sequence[tuple[str, str]]
     return out
 
 
-def comparison_markdown(results: Sequence[dict[str, Any]]) -> str:
-    lines = ["Paired comparisons on the same test scenes (strict success; McNemar's exact test, two-sided; "
+def comparison_markdown(results: Sequence[dict[str, Any]], seed_range: str = "test") -> str:
+    lines = [f"Paired comparisons on the same {seed_range} scenes (strict success; McNemar's exact test, two-sided; "
              "replicates matched by training seed):", "",
              "| condition | A | B | pairs | A % | B % | A only | B only | p |", "|---|---|---|---|---|---|---|---|---|"]
     for r in results:
@@ -592,7 +592,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     tests = comparisons(rows, [tuple(p) for p in args.compare] if args.compare else None)
     if tests:
         print()
-        print(comparison_markdown(tests), end="")
+        print(comparison_markdown(tests, args.seeds), end="")
     if args.csv:
         write_csv(rows, Path(args.csv))
 
