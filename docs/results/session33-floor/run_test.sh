@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The floor chosen on validation (1 cm: run_val.sh, run_val_015.sh, val_table.md) on the test scenes of the main
+# The floor chosen on validation (1 cm: run_val.sh, val_table.md) on the test scenes of the main
 # job's final evaluation (start_seed=0, 20 per push command), both baseline checkpoints; their no-floor test
 # results are the runs' own final evaluations (<run>/eval/epoch_020/policy).
 # Usage: bash docs/results/session33-floor/run_test.sh RUNS_DIR OUT_DIR

@@ -9,6 +9,7 @@ demonstrations' range), so nothing here touches a validation or test scene.
 """
 
 import argparse
+from pathlib import Path
 
 import numpy as np
 from hydra import compose, initialize_config_dir
@@ -41,8 +42,6 @@ def main() -> None:
     ap.add_argument("--scenes", type=int, default=5, help="scenes per pick command")
     ap.add_argument("--offsets", type=int, nargs="+", default=[0, 2, 5])
     a = ap.parse_args()
-    from pathlib import Path
-
     conf = Path(__file__).resolve().parents[3] / "conf"
     with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
         cfg = compose(config_name="train", overrides=["task=pick"])

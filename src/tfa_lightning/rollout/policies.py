@@ -31,7 +31,6 @@ from tfa_lightning.lit.policy import load_policy as load_policy_checkpoint  # re
 from tfa_lightning.rollout.agent import PolicyAgent, agent_from_spec
 from tfa_lightning.sim.expert import ScriptedExpert
 from tfa_lightning.sim.guard import TableFloor, check_floor
-from tfa_lightning.sim.world import TABLE_Z
 
 POLICY_KINDS = ("expert", "blind_expert", "random", "checkpoint", "agent_spec")
 
@@ -116,7 +115,7 @@ def _floor(spec: dict[str, Any], build: bool = True) -> TableFloor | None:
     floor = check_floor(spec.get("ee_floor"))
     if floor is not None and spec["kind"] not in ("checkpoint", "agent_spec"):
         raise ValueError(f"ee_floor={floor!r} applies to a trained policy (ckpt=...), not to policy={spec['kind']}")
-    return TableFloor(floor, TABLE_Z, (0.0, 0.0, TABLE_Z)) if floor is not None and build else None
+    return TableFloor(floor) if floor is not None and build else None
 
 
 def build_policy(spec: dict[str, Any], env):

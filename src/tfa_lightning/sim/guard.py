@@ -19,7 +19,8 @@ import numpy as np
 import pybullet as p
 from pybullet_utils.bullet_client import BulletClient
 
-from tfa_lightning.sim.robot import ARM_JOINTS, EE_LINK, Panda
+from tfa_lightning.sim.robot import ARM_JOINTS, Panda
+from tfa_lightning.sim.world import TABLE_Z
 
 MAX_FLOOR = 0.1  # m above the table: higher would forbid the push and the grasp
 
@@ -40,26 +41,25 @@ def check_floor(floor, key: str = "ee_floor") -> float | None:
 
 
 class TableFloor:
-    """``floor(action) -> action`` with the grasp point kept at least ``floor`` m above the table (at ``table_z``)."""
+    """``floor(action) -> action`` with the grasp point kept at least ``floor`` m above the world's table."""
 
-    def __init__(self, floor: float, table_z: float = 0.0, base_position=(0.0, 0.0, 0.0)) -> None:
-        self.floor, self.table_z = float(floor), float(table_z)
+    def __init__(self, floor: float) -> None:
+        self.floor = float(floor)
         self.bc = BulletClient(connection_mode=p.DIRECT)
-        self.robot = Panda(self.bc, base_position)
+        self.robot = Panda(self.bc, (0.0, 0.0, TABLE_Z))  # where TabletopWorld stands it
         self.raised = 0  # targets changed since construction
 
     def grasp_point(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(position, orientation) of the grasp point at arm joints ``q``."""
         for j, angle in zip(ARM_JOINTS, q):
             self.bc.resetJointState(self.robot.uid, j, float(angle))
-        ls = self.bc.getLinkState(self.robot.uid, EE_LINK, computeForwardKinematics=True)
-        return np.array(ls[4]), np.array(ls[5])
+        return self.robot.ee_pose()
 
     def __call__(self, action: np.ndarray) -> np.ndarray:
         action = np.asarray(action, dtype=np.float32)
         q = np.clip(action[:7].astype(np.float64), self.robot.lower, self.robot.upper)
         pos, orn = self.grasp_point(q)
-        low = self.table_z + self.floor
+        low = TABLE_Z + self.floor
         if pos[2] >= low:
             return action
         self.raised += 1
