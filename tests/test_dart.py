@@ -49,6 +49,39 @@ def test_noisy_expert_leaves_its_path_records_clean_targets_and_still_succeeds(e
     assert wins >= 3, f"the noisy expert succeeded in {wins} of 4 push scenes"
 
 
+class _Executed:
+    """The noisy expert, keeping per act the target it sent, its clean label and its plan segment."""
+
+    def __init__(self, expert: ScriptedExpert) -> None:
+        self.expert, self.rows = expert, []
+
+    def reset(self, command) -> None:
+        self.rows = []
+        self.expert.reset(command)
+
+    def act(self, frame):
+        sent = self.expert.act(frame)
+        self.rows.append((sent, self.expert.label, self.expert._seg))
+        return sent
+
+
+def test_on_pick_the_offset_fades_out_before_the_grasp_and_the_noisy_expert_still_picks(env):
+    """Pick's plan: above the object, descend, touch, close, lift, home. DART moves the hand on the way
+    to the object, fades out over the descent and is off from the touch to the lift, so the grasp closes
+    where the plan says. At the full offset the grasp missed about 40% of picks (session 34's collection:
+    335 of 625 attempts), and the demonstrations kept were the draws that happened to be small there."""
+    wins = 0
+    for c in commands_for_task("pick"):
+        seed = train_seed(0, COMMANDS.index(c), 0)
+        probe = _Executed(ScriptedExpert(env, noise=NOISE))
+        wins += run_episode(env, probe, c, seed).success
+        approach = [np.abs(sent - label).max() for sent, label, seg in probe.rows if seg == 0]
+        grasp = [np.abs(sent - label).max() for sent, label, seg in probe.rows if seg in (2, 3, 4)]
+        assert max(approach) > 0.01, f"{c.sentence}: the hand was never moved off its plan on the way"
+        assert grasp and max(grasp) == 0.0, f"{c.sentence}: an offset at the grasp or the lift ({max(grasp)} rad)"
+    assert wins >= 5, f"the noisy pick expert succeeded in {wins} of 6 scenes"
+
+
 def test_noise_settings_are_checked_naming_the_key():
     assert check_expert_noise(None) is None and check_expert_noise({"std": 0.0, "corr": 0.9}) is None
     assert check_expert_noise({"std": 0.02, "corr": 0.5}) == {"std": 0.02, "corr": 0.5}

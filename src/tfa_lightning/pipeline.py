@@ -270,7 +270,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     cpu_settings(int(cfg.torch_threads))  # and denormals flushed: trained weights otherwise slow each step ~1.5x
     out_dir = Path(HydraConfig.get().runtime.output_dir)
     commands = task_commands(cfg)  # bad words in task.commands fail here, before any work
-    check_targets(str(cfg.data.targets), int(cfg.data.target_offset))  # and a delta target that cannot act
+    check_targets(str(cfg.data.targets), int(cfg.data.target_offset), cfg.data.get("gripper_offset"))  # and a delta target that cannot act
     resume = resolve_resume(cfg, out_dir)
     if resume is not None and resume.finished and (out_dir / "summary.json").is_file():
         log.warning("%s holds a finished run (%d of %d epochs; %s): nothing to do, nothing changed. To train it "

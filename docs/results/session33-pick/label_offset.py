@@ -1,11 +1,12 @@
-"""python docs/results/session33-pick/label_offset.py [--scenes 5] [--offsets 0 2 5]
+"""python docs/results/session33-pick/label_offset.py [--scenes 5] [--offsets 0 2 5] [--gripper G]
 
 What a perfect policy at ``data.target_offset`` k would do on pick: the expert's recorded actions replayed open
 loop, shifted k steps earlier (at step t the action the expert took at t + k, the training label of frame t).
 The arm's position control lags its targets, so a lead helps the arm keep pace, but the gripper's close moves
 k steps earlier too: does it still close on the object? Per offset: strict successes, lifts, and the height of
 the hand above the grasp point when the gripper first closes. Training scenes only (base seed 0, the
-demonstrations' range), so nothing here touches a validation or test scene.
+demonstrations' range), so nothing here touches a validation or test scene. ``--gripper G`` shifts the
+gripper's value G steps instead (``data.gripper_offset``, session 34), the joints still k.
 """
 
 import argparse
@@ -23,16 +24,19 @@ from tfa_lightning.sim.env import TabletopEnv
 
 
 class Replay:
-    """Replays recorded actions, ``offset`` steps ahead, then holds the last one."""
+    """Replays recorded actions, ``offset`` steps ahead (the gripper ``gripper`` steps), then holds the last one."""
 
-    def __init__(self, actions: np.ndarray, offset: int) -> None:
+    def __init__(self, actions: np.ndarray, offset: int, gripper: int | None = None) -> None:
         self.actions, self.offset, self.t = actions, offset, 0
+        self.gripper = offset if gripper is None else gripper
 
     def reset(self, command) -> None:
         self.t = 0
 
     def act(self, frame):
-        a = self.actions[min(self.t + self.offset, len(self.actions) - 1)]
+        last = len(self.actions) - 1
+        a = self.actions[min(self.t + self.offset, last)].copy()
+        a[7] = self.actions[min(self.t + self.gripper, last), 7]
         self.t += 1
         return a
 
@@ -41,6 +45,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--scenes", type=int, default=5, help="scenes per pick command")
     ap.add_argument("--offsets", type=int, nargs="+", default=[0, 2, 5])
+    ap.add_argument("--gripper", type=int, default=None, help="the gripper's offset (default: the joints')")
     a = ap.parse_args()
     conf = Path(__file__).resolve().parents[3] / "conf"
     with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
@@ -54,7 +59,7 @@ def main() -> None:
             if not demo.success:
                 continue
             for k in a.offsets:
-                r = run_episode(env, Replay(demo.actions, k), command, seed, record=True)
+                r = run_episode(env, Replay(demo.actions, k, a.gripper), command, seed, record=True)
                 rows[k]["episodes"] += 1
                 rows[k]["success"] += int(r.success)
                 rows[k]["lifted"] += int(bool(r.info.get("ever_task_done")))

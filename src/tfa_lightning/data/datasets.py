@@ -11,7 +11,9 @@ with its end, so every frame is seen once per epoch per offset (``window_stride`
 ``window``: overlapping training windows). ``targets[t]`` is the action sent
 ``target_offset - 1`` steps after frame t (1: the action taken at frame t, the next
 joint angles), or with ``targets="delta"`` that action minus ``states[t]``, the joints
-measured at frame t; each normalised with its own train-split statistics.
+measured at frame t; each normalised with its own train-split statistics. With ``gripper_offset``
+the gripper's value is taken that many steps on instead (absolute targets only): the arm's targets
+can lead by 0.5 s while the close is learned from the frames that show the hand at the object.
 Frames (teacher): every ``subsample``-th frame of every episode.
 """
 
@@ -223,6 +225,17 @@ def target_steps(steps: np.ndarray, length: int, target_offset: int) -> np.ndarr
     return np.minimum(steps + target_offset - 1, length - 1)
 
 
+def window_targets(actions: np.ndarray, steps: np.ndarray, target_offset: int,
+                   gripper_offset: int | None = None) -> np.ndarray:
+    """The expert's actions that label the frames at ``steps``: ``target_offset`` steps on (:func:`target_steps`),
+    the gripper (the last value) ``gripper_offset`` steps on when given."""
+    target = actions[target_steps(steps, len(actions), target_offset)]
+    if gripper_offset is not None:
+        target = target.copy()
+        target[:, 7] = actions[target_steps(steps, len(actions), gripper_offset), 7]
+    return target
+
+
 def window_starts(T: int, window: int, subsample: int, stride: int | None = None) -> list[int]:
     """First recorded steps of the windows of an episode of T steps (see the module docstring).
 
@@ -244,11 +257,12 @@ class WindowDataset(Dataset):
 
     def __init__(self, store: EpisodeStore, window: int, subsample: int, mean: np.ndarray, std: np.ndarray,
                  target_offset: int = 1, stride: int | None = None, targets: str = "absolute",
-                 target_stats: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+                 target_stats: tuple[np.ndarray, np.ndarray] | None = None, gripper_offset: int | None = None) -> None:
         """``mean``, ``std``: the joint statistics that normalise ``states`` (and absolute targets);
         ``target_stats``: the (mean, std) that normalise delta targets (:func:`target_stats`)."""
         self.store, self.window, self.subsample = store, window, subsample
-        self.target_offset, self.targets = target_offset, check_targets(targets, target_offset)
+        self.target_offset, self.targets = target_offset, check_targets(targets, target_offset, gripper_offset)
+        self.gripper_offset = gripper_offset
         self.mean, self.std = mean.astype(np.float32), std.astype(np.float32)
         t_mean, t_std = (mean, std) if target_stats is None else target_stats
         self.t_mean, self.t_std = np.asarray(t_mean, np.float32), np.asarray(t_std, np.float32)
@@ -263,7 +277,7 @@ class WindowDataset(Dataset):
         e = self.store.episodes[i]
         steps = start + self.subsample * np.arange(self.window)
         frames = uint8_to_unit(np.stack([self.store.frame(i, int(t)) for t in steps]))
-        target = e.actions[target_steps(steps, e.length, self.target_offset)]
+        target = window_targets(e.actions, steps, self.target_offset, self.gripper_offset)
         if self.targets == "delta":
             target = target - e.states[steps]
         sample = {"frames": torch.from_numpy(frames), **_command_keys(self.store.commands[i]),
@@ -282,15 +296,22 @@ def joint_stats(episodes: list[Episode]) -> tuple[np.ndarray, np.ndarray]:
     return values.mean(0), np.maximum(values.std(0), STD_FLOOR)
 
 
-def check_targets(targets: str, target_offset: int = 1) -> str:
-    """``targets`` if it is one of TARGETS and can act with ``target_offset``: the agent sends the measured
-    joints plus a delta at every step, so a delta k steps ahead would move the arm about k times as fast
-    as the expert (session 28: with k = 5 the arm left the frame in every validation episode)."""
+def check_targets(targets: str, target_offset: int = 1, gripper_offset: int | None = None) -> str:
+    """``targets`` if it is one of TARGETS and can act with ``target_offset`` (and ``gripper_offset``): the agent
+    sends the measured joints plus a delta at every step, so a delta k steps ahead would move the arm about k
+    times as fast as the expert (session 28: with k = 5 the arm left the frame in every validation episode)."""
     if targets not in TARGETS:
         raise ValueError(f"data.targets={targets!r}: use one of {list(TARGETS)}")
     if targets == "delta" and int(target_offset) != 1:
         raise ValueError(f"data.targets=delta with data.target_offset={target_offset}: a delta target is sent "
                          "from the measured joints at every step, so it must be the next one: set data.target_offset=1")
+    if gripper_offset is not None:
+        if isinstance(gripper_offset, bool) or not isinstance(gripper_offset, int) or gripper_offset < 1:
+            raise ValueError(f"data.gripper_offset={gripper_offset!r}: use an int >= 1 (steps on), or null: the "
+                             "gripper's target as far on as the joints' (data.target_offset)")
+        if targets == "delta":
+            raise ValueError("data.gripper_offset with data.targets=delta: the gripper's own offset is for absolute "
+                             "targets (a delta is the next step's already): set data.gripper_offset=null")
     return targets
 
 
@@ -307,9 +328,11 @@ def target_stats(episodes: list[Episode], target_offset: int, targets: str,
     return deltas.mean(0), np.maximum(deltas.std(0), STD_FLOOR)
 
 
-def action_floors(episodes: list[Episode], target_offset: int) -> tuple[float, float]:
+def action_floors(episodes: list[Episode], target_offset: int,
+                  gripper_offset: int | None = None) -> tuple[float, float]:
     """Two floors for a policy's action error (rad^2, the mean over the 8 values) on ``episodes``: copying the
-    measured joints (a policy that stands still) and predicting the mean target ``target_offset`` steps on."""
-    a = np.concatenate([e.actions[target_steps(np.arange(e.length), e.length, target_offset)] for e in episodes])
+    measured joints (a policy that stands still) and predicting the mean target (:func:`window_targets`)."""
+    a = np.concatenate([window_targets(e.actions, np.arange(e.length), target_offset, gripper_offset)
+                        for e in episodes])
     s = np.concatenate([e.states for e in episodes])
     return float(((a - s) ** 2).mean()), float(((a - a.mean(0)) ** 2).mean())

@@ -46,7 +46,8 @@ class EpisodeDataModule(L.LightningDataModule):
                  episodes_per_command: int | None = None, collect_seed: int = 0, collect_workers: int = 2,
                  expert_noise: dict[str, float] | None = None,
                  target_offset: int = 1, window_stride: int | None = None, robot_in_labels: bool = False,
-                 targets: str = "absolute", dagger: list[str] | None = None) -> None:
+                 targets: str = "absolute", dagger: list[str] | None = None,
+                 gripper_offset: int | None = None) -> None:
         super().__init__()
         if mode not in ("frames", "windows"):
             raise ValueError(f"mode={mode!r}: use 'frames' (teacher) or 'windows' (policy)")
@@ -58,7 +59,8 @@ class EpisodeDataModule(L.LightningDataModule):
         self.mode, self.batch_size, self.window, self.subsample = mode, int(batch_size), int(window), int(subsample)
         self.num_workers, self.pin_memory, self.in_memory = int(num_workers), bool(pin_memory), bool(in_memory)
         self.target_offset, self.window_stride = int(target_offset), window_stride
-        self.targets = check_targets(targets, self.target_offset)
+        self.gripper_offset = gripper_offset
+        self.targets = check_targets(targets, self.target_offset, self.gripper_offset)
         self.robot_in_labels = bool(robot_in_labels)
         self.mask_dir = Path(mask_dir) if mask_dir is not None else None
         self.commands = list(commands) if commands is not None else None
@@ -109,9 +111,10 @@ class EpisodeDataModule(L.LightningDataModule):
                                              for split_store in (train, val))
         else:
             self.train_set = WindowDataset(train, self.window, self.subsample, mean, std, self.target_offset,
-                                           self.window_stride, self.targets, (t_mean, t_std))
+                                           self.window_stride, self.targets, (t_mean, t_std), self.gripper_offset)
             self.val_set = WindowDataset(val, self.window, self.subsample, mean, std, self.target_offset,
-                                         targets=self.targets, target_stats=(t_mean, t_std))
+                                         targets=self.targets, target_stats=(t_mean, t_std),
+                                         gripper_offset=self.gripper_offset)
             if len(self.train_set) == 0:
                 longest = max(e.length for e in train.episodes)
                 raise ValueError(f"{self.root}: no episode is long enough for window={self.window} x "
@@ -123,6 +126,7 @@ class EpisodeDataModule(L.LightningDataModule):
                       "targets": self.targets,
                       "target_stats": {"mean": [float(v) for v in t_mean], "std": [float(v) for v in t_std]},
                       "commands": sorted({c.sentence for c in train.commands}),  # what a teacher trained on
+                      **({"gripper_offset": self.gripper_offset} if self.gripper_offset is not None else {}),
                       **({"dagger": self.dagger_info} if self.dagger_info else {})}
 
     @property
@@ -149,7 +153,8 @@ def trained_targets(hparams: dict[str, Any]) -> dict[str, Any]:
     """The windows' target settings a policy checkpoint (its ``hparams``) was trained with; checkpoints
     from before ``data.targets`` predicted absolute targets."""
     info = hparams["data_info"]
-    return {"target_offset": int(info.get("target_offset", 1)), "targets": info.get("targets", "absolute")}
+    return {"target_offset": int(info.get("target_offset", 1)), "targets": info.get("targets", "absolute"),
+            "gripper_offset": info.get("gripper_offset")}
 
 
 def policy_windows(hparams: dict[str, Any], root: str | Path, mask_dir: str | Path | None = None,

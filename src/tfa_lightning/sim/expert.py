@@ -12,7 +12,8 @@ objects a command of this task could have named) drawn at random from the scene
 seed, so it succeeds in about 1 / len(candidates) of the scenes.
 
 ``noise={"std", "corr"}`` is DART (``sim.dart``): the hand's planned point is offset across the
-table while it acts, and ``label`` keeps the clean joint target, which ``run_episode`` records.
+table while it acts (on pick the offset fades out over the descent and is off at the grasp and the
+lift: ``Segment.noise``), and ``label`` keeps the clean joint target, which ``run_episode`` records.
 """
 
 from __future__ import annotations
@@ -43,6 +44,11 @@ class Segment:
     grip: float  # gripper opening at the end (linear from the previous one)
     steps: int
     track: bool = False  # push: stay behind the object's centre as it drifts across the path
+    # DART's offset (sim.dart) is scaled from noise[0] at the segment's start to noise[1] at its end (the
+    # same smooth profile as the motion). Pick fades it out over the descent and keeps it off through the
+    # grasp and the lift: at 0.02 m a grasp under the offset missed 40% of picks (session 34), so the
+    # kept demonstrations were the ones whose drift happened to be small at the grasp.
+    noise: tuple[float, float] = (1.0, 1.0)
 
 
 def _smooth(s: float) -> float:
@@ -52,7 +58,8 @@ def _smooth(s: float) -> float:
 
 # Stored in a pick dataset's settings (collect.py), so that a dataset of an older pick expert is
 # refused with the settings' diff instead of mixed with new demonstrations. 2: grasp_yaw below.
-PICK_EXPERT_VERSION = 2
+# 3: DART's offset fades out over the descent and is off at the grasp (Segment.noise).
+PICK_EXPERT_VERSION = 3
 
 
 def grasp_yaw(object_yaw: float, spec: ObjectSpec) -> float:
@@ -122,7 +129,7 @@ class ScriptedExpert:
         if self.noise is None:
             return self._last.astype(np.float32)
         self.label = self._last.astype(np.float32)
-        offset = self.noise.step()
+        offset = self.noise.step() * (seg.noise[0] + (seg.noise[1] - seg.noise[0]) * s)
         if pos is None:  # the way home is in joint space: left clean
             return self.label.copy()
         return np.append(self._limit_step(self._ik(pos + offset, yaw)), grip).astype(np.float32)
@@ -206,10 +213,10 @@ class ScriptedExpert:
         home_ee = w.home_ee
         return [
             Segment(above, yaw, 1.0, self._steps(home_ee, above)),
-            Segment(grasp, yaw, 1.0, self._steps(above, grasp, 0.5)),
-            Segment(grasp, yaw, 1.0, 1),
-            Segment(grasp, yaw, 0.0, 5),
-            Segment(lift, yaw, 0.0, self._steps(grasp, lift, 0.6)),
+            Segment(grasp, yaw, 1.0, self._steps(above, grasp, 0.5), noise=(1.0, 0.0)),
+            Segment(grasp, yaw, 1.0, 1, noise=(0.0, 0.0)),
+            Segment(grasp, yaw, 0.0, 5, noise=(0.0, 0.0)),
+            Segment(lift, yaw, 0.0, self._steps(grasp, lift, 0.6), noise=(0.0, 0.0)),
             Segment(None, 0.0, 0.0, self._steps(lift, home_ee, 0.8, minimum=8)),
         ]
 
