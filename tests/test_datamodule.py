@@ -262,6 +262,33 @@ def test_target_offset_and_window_stride(push_dataset):
         EpisodeDataModule(push_dataset, mode="windows", target_offset=0)
 
 
+def test_gripper_offset_labels_the_gripper_nearer_than_the_joints(pick_dataset):
+    """gripper_offset g: the gripper's target is the action sent g - 1 steps after frame t while the joints'
+    is target_offset - 1 steps after; recorded in data_info. On pick it moves the close to later frames (a
+    policy trained at one offset of 5 closed 3 cm from the object: session 34). Bad values are refused."""
+    dm = EpisodeDataModule(pick_dataset, mode="windows", batch_size=2, window=4, subsample=1, target_offset=5,
+                           window_stride=1, gripper_offset=1)
+    dm.setup()
+    assert dm.data_info["gripper_offset"] == 1 and dm.data_info["target_offset"] == 5
+    mean, std = (np.array(dm.data_info["joint_stats"][k], np.float32) for k in ("mean", "std"))
+    train, moved = _raw(pick_dataset, "train"), 0
+    for idx in range(len(dm.train_set)):
+        i, start = dm.train_set.items[idx]
+        e, steps = train[i], start + np.arange(4)
+        want = e.actions[np.minimum(steps + 4, e.length - 1)].copy()
+        moved += int(np.any(want[:, 7] != e.actions[steps, 7]))
+        want[:, 7] = e.actions[steps, 7]
+        np.testing.assert_allclose(dm.train_set[idx]["targets"].numpy() * std + mean, want, atol=1e-5)
+    assert moved > 0, "no window holds the close: the test shows nothing"
+    same = EpisodeDataModule(pick_dataset, mode="windows", batch_size=2, window=4, subsample=1, target_offset=5)
+    same.setup()
+    assert "gripper_offset" not in same.data_info  # null: as far on as the joints (older checkpoints alike)
+    with pytest.raises(ValueError, match=r"data.gripper_offset=0: use an int >= 1"):
+        EpisodeDataModule(pick_dataset, mode="windows", gripper_offset=0)
+    with pytest.raises(ValueError, match=r"data.gripper_offset with data.targets=delta"):
+        EpisodeDataModule(pick_dataset, mode="windows", targets="delta", gripper_offset=1)
+
+
 def test_delta_targets_are_the_target_minus_the_measured_joints_with_their_own_stats(push_dataset):
     """targets=delta: targets[t] is the action sent at frame t minus the joints measured at frame t,
     normalised by the train split's delta statistics (not the joints'); data_info records both. A delta
