@@ -20,11 +20,13 @@ from torch.utils.data import DataLoader
 
 from tfa_lightning.lit.policy import LitPolicy
 from tfa_lightning.lit.teacher import LitTeacher
-from tfa_lightning.rollout.policies import build_policy, read_policy_checkpoint
+from tfa_lightning.rollout.policies import build_policy, read_policy_checkpoint, rerun_policies
+from tfa_lightning.rollout.runner import run_episode
+from tfa_lightning.sim.expert import ScriptedExpert
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from eval import policy_under_test  # noqa: E402
-from tfa_lightning.core.commands import COLOUR_CLASSES, COMMANDS, OBJECT_CLASSES, VOCAB
+from tfa_lightning.core.commands import COLOUR_CLASSES, COMMANDS, OBJECT_CLASSES, VOCAB, parse_command
 
 torch.set_num_threads(1)
 REPO = Path(__file__).resolve().parents[1]
@@ -105,6 +107,16 @@ def test_same_seeds_same_results_with_one_or_two_workers(policy_ckpt, tmp_path):
                                                  "frames"}
             assert placed["all_frames"]["frames"] == placed["episodes"][0]["frames"]
     a, b = runs
+    # A script that probes these episodes (docs/results/*/grasp_trace.py) reruns them from the meta alone.
+    found, env, policy, expert = rerun_policies(tmp_path / "w1" / "results.json")
+    assert found == a
+    first = a["protocols"]["benign"]["episodes"][0]
+    torch.manual_seed(first["seed"])
+    again = run_episode(env, policy, parse_command(first["command"]), first["seed"])
+    redo = json.loads(json.dumps(again.record()))
+    assert redo == {k: first[k] for k in redo}, (redo, first)
+    assert isinstance(expert, ScriptedExpert)
+    env.close()
     assert list(a["protocols"]) == ["benign", "visual"]
     assert a["protocols"] == b["protocols"]
     episodes = a["protocols"]["benign"]["episodes"]

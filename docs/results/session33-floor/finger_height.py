@@ -11,15 +11,13 @@ mm high rides over the plate and still pushes a box. Prints one line per scene a
 """
 
 import argparse
-import json
 
 import numpy as np
 import torch
 
 from tfa_lightning.core.commands import parse_command
-from tfa_lightning.rollout.policies import build_policy
+from tfa_lightning.rollout.policies import rerun_policies
 from tfa_lightning.rollout.runner import run_episode
-from tfa_lightning.sim.env import TabletopEnv
 from tfa_lightning.sim.robot import FINGER_JOINTS
 from tfa_lightning.sim.world import TABLE_Z
 
@@ -60,11 +58,8 @@ def main() -> None:
     ap.add_argument("--limit", type=int, default=20)
     a = ap.parse_args()
     torch.set_num_threads(1)
-    r = json.load(open(a.results))
-    env = TabletopEnv(sim=r["meta"]["sim"], disturbance=None)
-    policy = Probe(build_policy({"kind": "checkpoint", "path": r["meta"]["ckpt"], "action": r["meta"].get("action")},
-                                env), env)
-    expert = Probe(build_policy({"kind": "expert"}, env), env)
+    r, env, policy, expert = rerun_policies(a.results)
+    policy, expert = Probe(policy, env), Probe(expert, env)
     eps = [e for e in r["protocols"]["benign"]["episodes"] if a.object in e["command"]][: a.limit]
     print("| seed | policy: success, failure | same as the record | policy: lowest finger near it (cm) | "
           "policy: median finger while pushing (cm) | expert: success | expert: lowest (cm) | expert: pushing (cm) |")

@@ -11,15 +11,13 @@ and the medians: a policy that closes far from the target grasps air; one that n
 """
 
 import argparse
-import json
 
 import numpy as np
 import torch
 
 from tfa_lightning.core.commands import parse_command
-from tfa_lightning.rollout.policies import build_policy
+from tfa_lightning.rollout.policies import rerun_policies
 from tfa_lightning.rollout.runner import run_episode
-from tfa_lightning.sim.env import TabletopEnv
 from tfa_lightning.sim.world import TABLE_Z
 
 LOW = 0.08  # m above the table: the hand is down at the objects (the expert grasps at 1.2-6 cm)
@@ -63,11 +61,8 @@ def main() -> None:
     ap.add_argument("--per-command", type=int, default=3)
     a = ap.parse_args()
     torch.set_num_threads(1)
-    r = json.load(open(a.results))
-    env = TabletopEnv(sim=r["meta"]["sim"], disturbance=None)
-    policy = Probe(build_policy({"kind": "checkpoint", "path": r["meta"]["ckpt"], "action": r["meta"].get("action")},
-                                env), env)
-    expert = Probe(build_policy({"kind": "expert"}, env), env)
+    r, env, policy, expert = rerun_policies(a.results)
+    policy, expert = Probe(policy, env), Probe(expert, env)
     eps, seen = [], {}
     for e in r["protocols"]["benign"]["episodes"]:
         if seen.get(e["command"], 0) < a.per_command:

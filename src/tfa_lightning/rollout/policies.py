@@ -19,6 +19,7 @@ The world's true state reaches only the expert; the others see the frame alone.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -29,6 +30,7 @@ from tfa_lightning.core.checkpoints import read_checkpoint
 from tfa_lightning.core.commands import Command
 from tfa_lightning.lit.policy import load_policy as load_policy_checkpoint  # re-exported: eval.py, tests
 from tfa_lightning.rollout.agent import PolicyAgent, agent_from_spec
+from tfa_lightning.sim.env import TabletopEnv
 from tfa_lightning.sim.expert import ScriptedExpert
 from tfa_lightning.sim.guard import TableFloor, check_floor
 
@@ -116,6 +118,20 @@ def _floor(spec: dict[str, Any], build: bool = True) -> TableFloor | None:
     if floor is not None and spec["kind"] not in ("checkpoint", "agent_spec"):
         raise ValueError(f"ee_floor={floor!r} applies to a trained policy (ckpt=...), not to policy={spec['kind']}")
     return TableFloor(floor) if floor is not None and build else None
+
+
+def rerun_policies(results: str | Path):
+    """What a script needs to rerun the episodes of a results file (``results.json``) with probes around the
+    policies: the results, the benign world they ran in (``meta["sim"]``), the checkpoint evaluated (with
+    its action rule and floor) and the scripted expert, both for that world. Seeding torch with an
+    episode's seed before ``run_episode`` gives the record's episode again (``evaluate`` does the same)."""
+    found = json.loads(Path(results).read_text())
+    meta = found["meta"]
+    env = TabletopEnv(sim=meta["sim"], disturbance=None)
+    spec = {"kind": "checkpoint", "path": meta["ckpt"], "action": meta.get("action")}
+    if meta.get("ee_floor") is not None:
+        spec["ee_floor"] = meta["ee_floor"]
+    return found, env, build_policy(spec, env), expert_policy(env)
 
 
 def build_policy(spec: dict[str, Any], env):
