@@ -68,7 +68,7 @@ class _Executed:
 def test_on_pick_the_offset_fades_out_before_the_grasp_and_the_noisy_expert_still_picks(env):
     """Pick's plan: above the object, descend, touch, close, lift, home. DART moves the hand on the way
     to the object, fades out over the descent and is off from the touch to the lift, so the grasp closes
-    where the plan says. At the full offset the grasp missed about 40% of picks (session 34's collection:
+    where the plan says. At the full offset the grasp missed 46% of picks (session 34's collection:
     335 of 625 attempts), and the demonstrations kept were the draws that happened to be small there."""
     wins = 0
     for c in commands_for_task("pick"):

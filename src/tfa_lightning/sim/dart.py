@@ -13,9 +13,10 @@ noise of 0.01 rad already failed 2 of 12 pushes that way). It is an Ornstein-Uhl
 ``offset <- corr * offset + std * sqrt(1 - corr**2) * N(0, 1)`` per step and axis, so its
 stationary spread is ``std`` metres and it drifts over about ``1 / (1 - corr)`` steps, the way a
 policy's error does, instead of shaking at 10 Hz. The expert scales it per segment of its plan
-(``sim.expert.Segment.noise``): on pick it fades out over the descent, so the hand closes where the plan
-grasps (at the full offset 40% of grasps missed, and the demonstrations kept were the lucky draws). It is drawn from the scene seed (a stream of
-its own), so a noisy demonstration is a function of the seed, like a clean one.
+(``sim.expert.Segment.noise``): on pick it fades out over the descent, so the hand closes where the
+plan grasps (at the full 2 cm offset 43-46% of picks missed, sessions 33-34, and the demonstrations
+kept were the lucky draws). It is drawn from the scene seed (a stream of its own), so a noisy
+demonstration is a function of the seed, like a clean one.
 """
 
 from __future__ import annotations

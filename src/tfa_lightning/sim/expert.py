@@ -46,7 +46,7 @@ class Segment:
     track: bool = False  # push: stay behind the object's centre as it drifts across the path
     # DART's offset (sim.dart) is scaled from noise[0] at the segment's start to noise[1] at its end (the
     # same smooth profile as the motion). Pick fades it out over the descent and keeps it off through the
-    # grasp and the lift: at 0.02 m a grasp under the offset missed 40% of picks (session 34), so the
+    # grasp and the lift: at 0.02 m a grasp under the offset missed 43-46% of picks (sessions 33-34), so the
     # kept demonstrations were the ones whose drift happened to be small at the grasp.
     noise: tuple[float, float] = (1.0, 1.0)
 
