@@ -69,9 +69,10 @@ def main() -> None:
             seen[e["command"]] = seen.get(e["command"], 0) + 1
             eps.append(e)
     keys = ["closest_low_cm", "close_dist_cm", "close_height_cm", "close_step", "closed_steps"]
-    print("| command | seed | policy: success, failure | same as record | " + " | ".join(f"policy {k}" for k in keys)
-          + " | policy lifted | " + " | ".join(f"expert {k}" for k in keys[1:4]) + " |")
-    print("|" + "---|" * (5 + 2 * len(keys) - 1 + 1))
+    header = ["command", "seed", "policy: success, failure", "same as record", *(f"policy {k}" for k in keys),
+              "policy lifted", *(f"expert {k}" for k in keys[1:4])]
+    print("| " + " | ".join(header) + " |")
+    print("|" + "---|" * len(header))
     out = {"policy": [], "expert": []}
     for ep in eps:
         seed = int(ep["seed"])
