@@ -289,6 +289,21 @@ def test_gripper_offset_labels_the_gripper_nearer_than_the_joints(pick_dataset):
         EpisodeDataModule(pick_dataset, mode="windows", targets="delta", gripper_offset=1)
 
 
+def test_the_cpu_experiment_labels_picks_gripper_nearer_and_every_other_setting_as_far_as_the_joints():
+    """data.gripper_offset comes from the experiment and, at cpu, from the task: pick's close 2 steps on
+    (session 34: 15.8 -> 28.3% on one object), push and task=all as far on as the joints; the paper's and
+    tiny's settings never set it."""
+    from conftest import compose_train
+
+    def offset(*overrides):
+        return compose_train(["data_root=/nowhere", *overrides]).data.gripper_offset
+
+    assert offset("task=pick") == 3 and offset("task=pick", "scale=cpu") == 3
+    assert offset("task=push") is None and offset("task=all") is None
+    assert offset("task=pick", "experiment=paper") is None and offset("task=pick", "scale=tiny") is None
+    assert offset("task=push", "data.gripper_offset=2") == 2  # a command line override still wins
+
+
 def test_delta_targets_are_the_target_minus_the_measured_joints_with_their_own_stats(push_dataset):
     """targets=delta: targets[t] is the action sent at frame t minus the joints measured at frame t,
     normalised by the train split's delta statistics (not the joints'); data_info records both. A delta

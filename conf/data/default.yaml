@@ -8,7 +8,7 @@ window: ${scale.window}          # policy windows: steps per window
 subsample: ${scale.subsample}    # take every n-th recorded (10 Hz) step
 target_offset: ${experiment.data.target_offset}   # experiment: the policy learns the expert's joint target
                                                   # this many steps on (1: the next)
-gripper_offset: null             # beyond the paper: the gripper's target this many steps on (null: as far as the
+gripper_offset: ${experiment.data.gripper_offset}  # experiment, beyond the paper: the gripper's target this many steps on (null: as far as the
                                  # joints'); the close then follows the frames of the hand at the object, not 0.5 s
                                  # before (pick: docs/results/session34-pick/)
 targets: ${experiment.data.targets}   # experiment, beyond the paper: absolute (the paper: the joint target) |

@@ -26,6 +26,7 @@ data:
   target_offset: 1        # the next joint angles (the paper's target)
   targets: absolute       # the joint angles themselves (the paper's)
   window_stride: null     # training windows tile the episodes
+  gripper_offset: null     # the gripper as far on as the joints (cpu: per task)
   expert_noise:           # clean demonstrations (the paper's); cpu: DART
     std: 0.0
     corr: 0.9

@@ -24,6 +24,7 @@ data:
   target_offset: 2
   targets: absolute
   window_stride: null
+  gripper_offset: null     # the gripper as far on as the joints (cpu: per task)
   expert_noise:           # clean demonstrations (the paper's); cpu: DART
     std: 0.0
     corr: 0.9

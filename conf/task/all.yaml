@@ -1,5 +1,6 @@
 name: all
 commands: null
+gripper_offset: null  # the cpu experiment's data.gripper_offset (conf/experiment/cpu.yaml); not measured on task=all
 teacher_frame_subsample: 5  # the teacher trains on every Nth frame; 600 demos: 404 steps an epoch at batch 16 (push: 290); 5 epochs took 32 min in session 7, 16:42 in session 8 (batch 32)
 # conf/model/teacher.yaml's per-task settings (push and pick: region_context 2, scheduler none, query sentence):
 teacher_region_context: 4   # 10 x 10 px per region: the towel from 0.120 to 0.605 (docs/results/session18-teacher/)
