@@ -24,6 +24,7 @@ overwrite: false             # replace an existing dataset made with other setti
 expert_noise:
   std: ${experiment.data.expert_noise.std}     # m
   corr: ${experiment.data.expert_noise.corr}
+  miss: ${experiment.data.expert_noise.miss}   # pick: the share of first grasps made beside the object, then made again
 verify: quick                # existing episodes: quick (files, PNG headers and ends, array shapes) | full (decode every frame)
 progress: true
 

@@ -93,6 +93,11 @@ def test_noise_settings_are_checked_naming_the_key():
         check_expert_noise({"std": 0.01})
     with pytest.raises(ValueError, match="must be numbers"):
         check_expert_noise({"std": "a lot", "corr": 0.9})
+    # miss is kept only when on, so a dataset of before keeps its settings; it works without the offset too
+    assert check_expert_noise({"std": 0.02, "corr": 0.9, "miss": 0.0}) == {"std": 0.02, "corr": 0.9}
+    assert check_expert_noise({"std": 0.0, "corr": 0.9, "miss": 0.3}) == {"std": 0.0, "corr": 0.9, "miss": 0.3}
+    with pytest.raises(ValueError, match=r"data.expert_noise.miss=1.5: use 0 \(off\) to 1"):
+        check_expert_noise({"std": 0.01, "corr": 0.9, "miss": 1.5}, flag="data.expert_noise")
 
 
 @pytest.mark.slow
@@ -136,3 +141,49 @@ def test_the_suggested_collect_command_carries_the_noise(tmp_path):
     hint = collect_command(tmp_path / "push_cpu", 60, 0, 2, NOISE)
     assert "expert_noise.std=0.02 expert_noise.corr=0.9" in hint
     assert "expert_noise" not in collect_command(tmp_path / "push_cpu", 60, 0, 2, {"std": 0.0, "corr": 0.9})
+
+
+class _Held(_Executed):
+    """... and whether the target is held (the world's true state) when each act is made."""
+
+    def act(self, frame):
+        held = self.expert.world.held(self.expert.world.target.uid)
+        sent = super().act(frame)
+        self.rows[-1] += (held,)
+        return sent
+
+
+def test_a_missed_grasp_closes_beside_the_object_then_the_expert_opens_and_picks_it(env):
+    """expert_noise.miss: the first close is made beside the object (the sent target off the clean label
+    at the close, the object not lifted), the labels then open the gripper and close it a second time,
+    and the pick still succeeds. A policy cloned from demonstrations that never reopen kept its gripper
+    shut after a miss (session 34: closed 174 of ~190 steps)."""
+    wins = 0
+    for c in commands_for_task("pick"):
+        seed = train_seed(0, COMMANDS.index(c), 0)
+        probe = _Held(ScriptedExpert(env, noise={**NOISE, "miss": 1.0}))
+        result = run_episode(env, probe, c, seed)
+        wins += result.success
+        assert probe.expert.missed, c.sentence
+        first_close = [row for row in probe.rows if row[2] == 3]
+        off = min(np.abs(sent[:7] - label[:7]).max() for sent, label, _, _ in first_close)
+        assert off > 0.02, f"{c.sentence}: the first close was sent where the label is ({off:.3f} rad)"
+        grip = np.array([label[7] for _, label, _, _ in probe.rows])
+        opens = int(np.sum((grip[1:] > 0.5) & (grip[:-1] <= 0.5)))
+        closes = int(np.sum((grip[1:] <= 0.5) & (grip[:-1] > 0.5)))
+        assert (closes, opens) == (2, 1), f"{c.sentence}: the labels close {closes} and open {opens} times"
+        reopened = int(np.argmax((grip[1:] > 0.5) & (grip[:-1] <= 0.5))) + 1
+        assert not any(h for *_, h in probe.rows[:reopened + 1]), f"{c.sentence}: the missed close lifted it"
+    assert wins >= 5, f"the missing pick expert succeeded in {wins} of 6 scenes"
+    # a scene not drawn to miss is the demonstration of before, step for step (the miss has its own stream)
+    c = commands_for_task("pick")[0]
+    for attempt in range(8):
+        seed = train_seed(0, COMMANDS.index(c), attempt)
+        half = ScriptedExpert(env, noise={**NOISE, "miss": 0.5})
+        some = run_episode(env, half, c, seed, record=True)
+        if not half.missed:
+            before = run_episode(env, ScriptedExpert(env, noise=NOISE), c, seed, record=True)
+            np.testing.assert_array_equal(some.actions, before.actions)
+            break
+    else:
+        pytest.fail("miss 0.5 missed 8 scenes of 8")

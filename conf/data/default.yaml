@@ -27,5 +27,6 @@ collect_seed: 0
 expert_noise:                    # experiment: DART demonstrations (std 0 = off; cpu: 2 cm; paper, tiny: off)
   std: ${experiment.data.expert_noise.std}
   corr: ${experiment.data.expert_noise.corr}
+  miss: ${experiment.data.expert_noise.miss}  # pick: the share of first grasps made beside the object, then made again
 dagger: []                       # beyond the paper: DAgger folders (python dagger.py ckpt=... out=DIR) whose
                                  # episodes, a policy's own with the expert's labels, join the train split

@@ -45,3 +45,4 @@ data:
   expert_noise:
     std: 0.02             # m (0: off, clean demonstrations, the paper's)
     corr: 0.9             # per-step correlation of the offset
+    miss: 0.0             # pick: the share of demonstrations whose first grasp misses, then reopens (sim/expert.py)

@@ -28,3 +28,4 @@ data:
   expert_noise:           # clean demonstrations (the paper's); cpu: DART
     std: 0.0
     corr: 0.9
+    miss: 0.0             # pick: the share of demonstrations whose first grasp misses, then reopens (sim/expert.py)

@@ -51,6 +51,8 @@ def collect_command(root: Path | str, episodes_per_command: int | None = None, s
     noise = ""
     if expert_noise and float(expert_noise.get("std", 0)):
         noise = f" expert_noise.std={expert_noise['std']} expert_noise.corr={expert_noise.get('corr', 0.9)}"
+    if expert_noise and float(expert_noise.get("miss") or 0):
+        noise += f" expert_noise.miss={expert_noise['miss']}"
     return f"python collect.py task={task} scale={scale}{n} seed={seed} workers={workers}{noise} out={root}"
 
 

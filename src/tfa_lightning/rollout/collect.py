@@ -174,7 +174,8 @@ def check_existing(out: Path, settings: dict[str, Any], spelling: dict[str, str]
         same_but_noise = {k: v for k, v in manifest["settings"].items() if k != "expert_noise"} == {
             k: v for k, v in settings.items() if k != "expert_noise"}
         flag = spelling.get("expert_noise", "expert_noise")
-        as_it_is = (f"; to use it as collected, pass {flag}.std={had['std']} {flag}.corr={had['corr']}"
+        miss = f" {flag}.miss={had.get('miss', 0.0)}" if "miss" in had or "miss" in settings.get("expert_noise", {}) else ""
+        as_it_is = (f"; to use it as collected, pass {flag}.std={had['std']} {flag}.corr={had['corr']}{miss}"
                     if same_but_noise else "")
         raise FileExistsError(
             f"{out} holds a dataset collected with other settings:\n  {diff}\n"

@@ -26,37 +26,47 @@ from typing import Any
 import numpy as np
 
 NOISE_STREAM = 4  # SeedSequence([scene seed, 4]): apart from the expert's motion jitter (2) and blind guess (3)
+MISS_STREAM = 5  # SeedSequence([scene seed, 5]): whether and where a pick demonstration's first grasp misses
 MAX_STD = 0.05  # m: more than an object's half width takes the hand to the next object
 
 
 def check_expert_noise(noise: Any, flag: str = "expert_noise") -> dict[str, float] | None:
-    """``{"std": metres, "corr": per-step correlation}`` checked; None when off (no noise, or std 0)."""
+    """``{"std": metres, "corr": per-step correlation[, "miss": fraction]}`` checked; None when off (std 0
+    and no miss). ``miss`` (pick only, ``sim.expert``): the share of demonstrations whose first close is
+    made beside the object and then made again; it is kept only when above 0, so a dataset collected
+    before it existed keeps its settings."""
     if noise is None:
         return None
-    if not isinstance(noise, dict) or set(noise) != {"std", "corr"}:
-        raise ValueError(f"{flag}={noise!r}: give both {flag}.std (m, 0 = off) and {flag}.corr (0 <= corr < 1)")
+    if not isinstance(noise, dict) or not {"std", "corr"} <= set(noise) <= {"std", "corr", "miss"}:
+        raise ValueError(f"{flag}={noise!r}: give both {flag}.std (m, 0 = off) and {flag}.corr (0 <= corr < 1), "
+                         f"and {flag}.miss (0 to 1) if you want it")
     try:
-        std, corr = float(noise["std"]), float(noise["corr"])
+        std, corr, miss = float(noise["std"]), float(noise["corr"]), float(noise.get("miss") or 0.0)
     except (TypeError, ValueError):
-        raise ValueError(f"{flag}={noise!r}: {flag}.std and {flag}.corr must be numbers") from None
+        raise ValueError(f"{flag}={noise!r}: {flag}.std, {flag}.corr and {flag}.miss must be numbers") from None
     if not 0.0 <= std <= MAX_STD:
         raise ValueError(f"{flag}.std={noise['std']!r}: use 0 (off) to {MAX_STD} m")
     if not 0.0 <= corr < 1.0:
         raise ValueError(f"{flag}.corr={noise['corr']!r}: use 0 <= corr < 1 (0: a new offset every step)")
-    return None if std == 0.0 else {"std": std, "corr": corr}
+    if not 0.0 <= miss <= 1.0:
+        raise ValueError(f"{flag}.miss={noise['miss']!r}: use 0 (off) to 1 (every pick demonstration misses first)")
+    if std == 0.0 and miss == 0.0:
+        return None
+    return {"std": std, "corr": corr, **({"miss": miss} if miss else {})}
 
 
 class PlanarOffset:
     """The hand's (x, y, 0) offset from its planned point, one step at a time; zero at each reset."""
 
-    def __init__(self, std: float, corr: float) -> None:
+    def __init__(self, std: float, corr: float, miss: float = 0.0) -> None:
         self.std, self.corr = float(std), float(corr)
+        self.miss = float(miss)  # the pick expert's share of first grasps made beside the object (sim.expert)
         self.reset(0)
 
     @property
     def settings(self) -> dict[str, float]:
         """What a dataset records of it (``expert_noise`` in an episode's meta)."""
-        return {"std": self.std, "corr": self.corr}
+        return {"std": self.std, "corr": self.corr, **({"miss": self.miss} if self.miss else {})}
 
     def reset(self, seed: int) -> None:
         self._rng = np.random.default_rng(np.random.SeedSequence([int(seed), NOISE_STREAM]))

@@ -14,6 +14,12 @@ seed, so it succeeds in about 1 / len(candidates) of the scenes.
 ``noise={"std", "corr"}`` is DART (``sim.dart``): the hand's planned point is offset across the
 table while it acts (on pick the offset fades out over the descent and is off at the grasp and the
 lift: ``Segment.noise``), and ``label`` keeps the clean joint target, which ``run_episode`` records.
+
+``noise["miss"]`` (pick): in that share of the scenes (drawn from the seed) the first grasp closes
+beside the object, moved across the fingers' closing line by more than its radius; the labels say
+"close at the object", as DART's do. The expert then opens, rises, and grasps again from where the
+object now is (the approach under DART, the grasp clean, as the first time). A policy cloned from demonstrations that never reopen keeps its
+gripper shut after a miss (session 34: closed for 174 of ~190 steps); these show the reopening.
 """
 
 from __future__ import annotations
@@ -24,7 +30,7 @@ import numpy as np
 import pybullet as p
 
 from tfa_lightning.core.commands import Command
-from tfa_lightning.sim.dart import PlanarOffset, check_expert_noise
+from tfa_lightning.sim.dart import MISS_STREAM, PlanarOffset, check_expert_noise
 from tfa_lightning.sim.objects import ObjectSpec
 from tfa_lightning.sim.robot import HOME_JOINTS
 from tfa_lightning.sim.world import TABLE_Z, SceneObject, TabletopWorld
@@ -49,6 +55,10 @@ class Segment:
     # grasp and the lift: at 0.02 m a grasp under the offset missed 43-46% of picks (sessions 33-34), so the
     # kept demonstrations were the ones whose drift happened to be small at the grasp.
     noise: tuple[float, float] = (1.0, 1.0)
+    # The missed grasp (expert_noise.miss): the hand's point is moved by the miss vector, scaled from miss[0]
+    # to miss[1] like noise; the label stays the clean plan's, as with DART.
+    miss: tuple[float, float] = (0.0, 0.0)
+    replan: bool = False  # this segment and the rest are planned again from the object's pose when it begins
 
 
 def _smooth(s: float) -> float:
@@ -84,6 +94,7 @@ class ScriptedExpert:
         self.env = env
         noise = check_expert_noise(noise, flag="noise")
         self.noise = None if noise is None else PlanarOffset(**noise)
+        self.missed = False  # this scene's first grasp is made beside the object (noise["miss"])
         self.label: np.ndarray | None = None  # the clean target of the last act, with noise (else None)
         self.speed = speed
         self.jitter = jitter
@@ -130,6 +141,8 @@ class ScriptedExpert:
             return self._last.astype(np.float32)
         self.label = self._last.astype(np.float32)
         offset = self.noise.step() * (seg.noise[0] + (seg.noise[1] - seg.noise[0]) * s)
+        if self.missed:
+            offset = offset + self._miss * (seg.miss[0] + (seg.miss[1] - seg.miss[0]) * s)
         if pos is None:  # the way home is in joint space: left clean
             return self.label.copy()
         return np.append(self._limit_step(self._ik(pos + offset, yaw)), grip).astype(np.float32)
@@ -160,6 +173,11 @@ class ScriptedExpert:
         if self.noise is not None:
             self.noise.reset(w.seed)
         self.goal = w.target
+        self.missed = False
+        if self.noise is not None and self.noise.miss and self.command.task == "pick":
+            rng = np.random.default_rng(np.random.SeedSequence([w.seed, MISS_STREAM]))
+            self.missed = bool(rng.random() < self.noise.miss)
+            self._miss_draw = rng.random(2)
         if self.blind:  # its own stream: the motion jitter is the same as the sighted expert's
             guess = np.random.default_rng(np.random.SeedSequence([w.seed, 3])).integers(len(w.candidates))
             self.goal = w.candidates[int(guess)]
@@ -179,6 +197,8 @@ class ScriptedExpert:
             self._grip = prev.grip
         self._seg += 1
         self._k = 0
+        if self._seg < len(self._plan) and self._plan[self._seg].replan:
+            self._plan[self._seg:] = self._grasp_segments(self._pos)
         self._pos0, self._yaw0, self._grip0 = self._pos.copy(), self._yaw, self._grip
         self._q0 = self._last[:7].copy()
         if self._seg < len(self._plan):  # slow a segment down until its joints move smoothly
@@ -202,9 +222,9 @@ class ScriptedExpert:
     def _j(self, n: int = 3) -> np.ndarray:
         return self._rng.uniform(-self.jitter, self.jitter, n)
 
-    def _pick_plan(self) -> list[Segment]:
-        w = self.world
-        t = self.goal
+    def _grasp_segments(self, start: np.ndarray) -> list[Segment]:
+        """From ``start`` to over the object as it lies now, down, close, lift, home."""
+        w, t = self.world, self.goal
         pos = w.position(t.uid)
         yaw = grasp_yaw(w.yaw(t.uid), t.spec)
         grasp = np.array([pos[0], pos[1], TABLE_Z + max(t.spec.grasp_height, 0.012)]) + self._j() * [1, 1, 0.3]
@@ -212,12 +232,33 @@ class ScriptedExpert:
         lift = grasp + [0, 0, 0.16 + self._rng.uniform(0, 0.03)]
         home_ee = w.home_ee
         return [
-            Segment(above, yaw, 1.0, self._steps(home_ee, above)),
+            Segment(above, yaw, 1.0, self._steps(start, above)),
             Segment(grasp, yaw, 1.0, self._steps(above, grasp, 0.5), noise=(1.0, 0.0)),
             Segment(grasp, yaw, 1.0, 1, noise=(0.0, 0.0)),
             Segment(grasp, yaw, 0.0, 5, noise=(0.0, 0.0)),
             Segment(lift, yaw, 0.0, self._steps(grasp, lift, 0.6), noise=(0.0, 0.0)),
             Segment(None, 0.0, 0.0, self._steps(lift, home_ee, 0.8, minimum=8)),
+        ]
+
+    def _pick_plan(self) -> list[Segment]:
+        plan = self._grasp_segments(self.world.home_ee)
+        if not self.missed:
+            return plan
+        # The first close beside the object: moved across the fingers' closing line (world x turned by the
+        # grasp's yaw: sim.robot) by 1-2.5 cm more than the object's radius, either side. Then the hand opens
+        # as it rises 4 cm over the clean grasp point, and grasps again from where the object now lies.
+        above, grasp = plan[0], plan[1]
+        yaw, radius = grasp.yaw, self.goal.spec.radius
+        side = 1.0 if self._miss_draw[0] < 0.5 else -1.0
+        self._miss = side * (radius + 0.01 + 0.015 * self._miss_draw[1]) * np.array([-np.sin(yaw), np.cos(yaw), 0.0])
+        up = grasp.end + [0, 0, 0.04]
+        return [
+            above,
+            replace(grasp, miss=(0.0, 1.0)),
+            Segment(grasp.end, yaw, 1.0, 1, noise=(0.0, 0.0), miss=(1.0, 1.0)),
+            Segment(grasp.end, yaw, 0.0, 5, noise=(0.0, 0.0), miss=(1.0, 1.0)),
+            Segment(up, yaw, 1.0, 6, noise=(0.0, 0.0), miss=(1.0, 0.0)),
+            Segment(up, yaw, 1.0, 1, noise=(0.0, 0.0), replan=True),  # planned again: _grasp_segments(up)
         ]
 
     def _push_plan(self) -> list[Segment]:
