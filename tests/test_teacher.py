@@ -15,7 +15,7 @@ from tfa_lightning.core.commands import COMMANDS, CONTENT_INDEX, VOCAB, commands
 from tfa_lightning.data.episode import read_episode
 from tfa_lightning.data.manifest import read_manifest
 from tfa_lightning.lit.datamodule import EpisodeDataModule
-from tfa_lightning.lit.mask_cache import build_mask_cache, masks_key
+from tfa_lightning.lit.mask_cache import build_mask_cache, build_oracle_mask_cache, masks_key, oracle_masks
 from tfa_lightning.lit.teacher import QUERY_KEYS, LitTeacher, load_teacher
 from tfa_lightning.models.attention_metrics import attention_on_target, mask_share, uniform_on_target, word_retrieval
 from tfa_lightning.models.backbones import RegionBackbone, VGG19Backbone, vgg19_features
@@ -798,3 +798,35 @@ def test_task_all_teacher_learns_to_attend_on_real_episodes(all_dataset, tmp_pat
     assert after["val/attention_on_target"] > after["val/attention_on_lookalike"]
     found = [c.name for c in COMMANDS if after[f"val/attention_on_target/{c.name}"] > 3 * after["val/attention_uniform"]]
     assert len(found) >= 4, found  # at this size (32 x 32 frames, 20 scenes) not every command: issue 10's cpu runs
+
+
+def test_oracle_masks_lie_on_the_target_and_hold_it_while_the_hand_hides_it(push_dataset, tmp_path):
+    """model.teacher.oracle: the target's recorded pixels, smoothed, max 1 in every frame; a frame where the
+    target is hidden keeps the last mask that showed it; an episode whose target is never seen is refused
+    with its folder named."""
+    import shutil
+
+    root = Path(shutil.copytree(push_dataset, tmp_path / "push_tiny"))
+    out = build_oracle_mask_cache(root, sigma_px=0.5)
+    names = sorted(read_manifest(root)["split"]["train"] + read_manifest(root)["split"]["val"])
+    assert out.parent == root / "masks" and out.name.startswith("oracle-")
+    assert sorted(p.stem for p in out.glob("episode_*.npy")) == names
+    episode = read_episode(root / names[0])
+    masks = np.load(out / f"{names[0]}.npy")
+    assert masks.shape == episode.segs.shape and masks.reshape(len(masks), -1).max(1).min() == 255
+    target = episode.segs == 2
+    seen = target.reshape(len(target), -1).any(1)
+    on, off = masks[target].mean(), masks[~target].mean()
+    assert on > 200 and off < 10, (on, off)  # the mass is on the named object
+    assert seen[:4].all()
+    segs = episode.segs.copy()
+    segs[3][segs[3] == 2] = 0  # the hand over the target in frame 3: frame 2's mask is kept
+    np.testing.assert_array_equal(oracle_masks(segs, 0.5)[3], masks[2])
+    assert build_oracle_mask_cache(root, sigma_px=0.5) == out  # reused
+    assert build_oracle_mask_cache(root, sigma_px=2.0) != out  # other smoothing, other folder
+    import cv2
+
+    for png in (root / names[1] / "seg").iterdir():  # every label turned to table: the target never seen
+        cv2.imwrite(str(png), np.zeros_like(cv2.imread(str(png), cv2.IMREAD_GRAYSCALE)))
+    with pytest.raises(ValueError, match=rf"{names[1]}: the target is in no frame"):
+        build_oracle_mask_cache(root, sigma_px=3.0)

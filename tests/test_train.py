@@ -142,6 +142,19 @@ def test_debug_fast_runs_one_batch_through_everything(push_dataset, data_root, t
     assert summary["epochs"] == 1 and "evaluation" not in summary  # fast_dev_run: no rollouts, no final eval
 
 
+@pytest.mark.slow
+def test_oracle_masks_train_a_policy_with_no_teacher(push_dataset, data_root, tmp_path):
+    """model.teacher.oracle=true: the masked branch learns from the target's recorded pixels (a ceiling for the
+    teacher, not the method); no teacher is trained or read, and a teacher given beside it is refused."""
+    run_train(["debug=fast", "model=tfa", "model.teacher.oracle=true", "name=oracle"], tmp_path, data_root)
+    summary = json.loads((tmp_path / "outputs" / "oracle" / "summary.json").read_text())
+    assert summary["masks"] == "oracle" and "teacher_ckpt" not in summary and summary["epochs"] == 1
+    assert Path(summary["mask_dir"]).parent == data_root / "push_tiny" / "masks"
+    both = run_train(["debug=fast", "model=tfa", "model.teacher.oracle=true", "model.teacher.ckpt=t.ckpt",
+                      "name=both"], tmp_path, data_root, check=False)
+    assert both.returncode != 0 and "model.teacher.oracle=true with model.teacher.ckpt=t.ckpt" in both.stderr
+
+
 # README's train.py commands (and the experiment rules) as configs: composed, not run.
 COMMANDS = [[], ["model=teacher"], ["model=just_encoder"], ["model=vae"], ["model=wo_tfa"], ["model=tfa_blind"],
             ["model=teacher", "model.absent_weight=0", "model.entropy_weight=0", "model.present_weight=0",

@@ -9,3 +9,4 @@ loss_weights:
   where: ${experiment.policy.where_weight}
 teacher:
   ckpt: null   # a teacher checkpoint; null: train.py trains one first on the same data
+  oracle: false  # true (a diagnostic, beyond the paper): masks from the target's recorded pixels, no teacher

@@ -31,7 +31,7 @@ from tfa_lightning.core.files import atomic_path, digest, json_bytes, write_json
 from tfa_lightning.data.datasets import check_dagger, check_targets
 from tfa_lightning.data.manifest import read_manifest
 from tfa_lightning.lit.loggers import ContinuingCSVLogger
-from tfa_lightning.lit.mask_cache import build_mask_cache
+from tfa_lightning.lit.mask_cache import build_mask_cache, build_oracle_mask_cache
 from tfa_lightning.report import tables
 from tfa_lightning.rollout.collect import collect_dataset
 from tfa_lightning.rollout.protocol import overall_rate, run_protocols
@@ -142,6 +142,23 @@ def given_teacher(cfg: DictConfig) -> Path | None:
                          f"(task={cfg.task.name}) uses. Give a teacher of task={cfg.task.name} or task=all, "
                          "or leave model.teacher.ckpt null to train one.")
     return path
+
+
+def oracle_masks_wanted(cfg: DictConfig) -> bool:
+    """``model.teacher.oracle``: the masks from the target's recorded pixels (``lit.mask_cache``), no teacher."""
+    teacher = cfg.model.get("teacher") or {}
+    if not teacher.get("oracle"):
+        return False
+    if teacher.get("ckpt"):
+        raise ValueError(f"model.teacher.oracle=true with model.teacher.ckpt={teacher.get('ckpt')}: the oracle's "
+                         "masks need no teacher; set model.teacher.ckpt=null, or model.teacher.oracle=false")
+    return True
+
+
+def oracle_sigma_px(cfg: DictConfig) -> float:
+    """The oracle mask's smoothing in pixels: the teacher's Gaussian (``teacher.mask.sigma`` grid cells) at this
+    frame size, so the oracle differs from a teacher's mask in where it lies, not in how sharp it is."""
+    return float(cfg.teacher.mask.sigma) * int(cfg.sim.image_size) / int(cfg.teacher.grid)
 
 
 def ensure_teacher(cfg: DictConfig, root: Path) -> Path:
@@ -277,7 +294,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
                     "longer, resume with a larger trainer.max_epochs=N; to evaluate it again, python eval.py ckpt=...",
                     out_dir, resume.epoch + 1, int(cfg.trainer.max_epochs), out_dir / "summary.json")
         return json.loads((out_dir / "summary.json").read_text())
-    if cfg.model.get("use_masks"):
+    if cfg.model.get("use_masks") and not oracle_masks_wanted(cfg):
         given_teacher(cfg)  # a missing or wrong teacher file fails here, before any work
     L.seed_everything(int(cfg.seed), workers=True)
     root = ensure_dataset(cfg)
@@ -293,7 +310,13 @@ def train(cfg: DictConfig) -> dict[str, Any]:
 
     dagger = dagger_roots(cfg)  # checked before the teacher trains
     mask_dir = None
-    if cfg.model.get("use_masks"):
+    if cfg.model.get("use_masks") and oracle_masks_wanted(cfg):
+        sigma = oracle_sigma_px(cfg)
+        mask_dir = build_oracle_mask_cache(root, sigma)
+        for extra in dagger:
+            build_oracle_mask_cache(extra, sigma)
+        summary.update(masks="oracle", mask_dir=str(mask_dir))
+    elif cfg.model.get("use_masks"):
         teacher = ensure_teacher(cfg, root)
         mask_dir = build_mask_cache(teacher, root)
         for extra in dagger:  # the same teacher's masks: the same key, in each folder

@@ -30,7 +30,7 @@ from torch.utils.data import Dataset
 
 from tfa_lightning.core.commands import COMMANDS, ROBOT, VOCAB, Command, absent_target, scene_object, scene_words
 from tfa_lightning.core.images import uint8_to_unit
-from tfa_lightning.data.episode import Episode, EpisodeError, read_episode, read_png
+from tfa_lightning.data.episode import SEG_TARGET, Episode, EpisodeError, read_episode, read_png
 from tfa_lightning.data.manifest import MANIFEST, ManifestError, read_manifest
 
 MASK_LRU = 16  # mask files kept mapped per worker
@@ -210,7 +210,7 @@ class FrameDataset(Dataset):
         pos_target, pos_weight = self.present[i]
         seg = self.store.seg(i, t)
         return {"frame": torch.from_numpy(uint8_to_unit(self.store.frame(i, t))), **_command_keys(self.store.commands[i]),
-                "target_mask": torch.from_numpy(seg == 2), "lookalike_mask": torch.from_numpy(np.isin(seg, self.lookalikes[i])),
+                "target_mask": torch.from_numpy(seg == SEG_TARGET), "lookalike_mask": torch.from_numpy(np.isin(seg, self.lookalikes[i])),
                 "episode": torch.tensor(self.store.episodes[i].index), "step": torch.tensor(t),
                 "neg_tokens": self.neg_tokens, "neg_target": target, "neg_weight": weight,
                 "pos_target": pos_target, "pos_weight": pos_weight,

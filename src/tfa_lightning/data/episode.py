@@ -4,7 +4,7 @@ Layout (docs/ARCHITECTURE.md, "Episode folders")::
 
     episode_000123/meta.json           format_version, command, task, object, colour, seed, length, ...
     episode_000123/frames/000000.png   RGB, lossless
-    episode_000123/seg/000000.png      uint8 segmentation labels
+    episode_000123/seg/000000.png      uint8 segmentation labels (0 table, 1 robot, 2 target, 3 + j distractor j)
     episode_000123/states.npy          float32 [T, 8]
     episode_000123/actions.npy         float32 [T, 8]
 
@@ -30,6 +30,7 @@ import numpy as np
 from tfa_lightning.core.commands import Command, parse_command
 from tfa_lightning.core.files import atomic_folder, write_file
 
+SEG_TARGET = 2  # the named object's label in seg/ (sim.world); distractor j is 3 + j
 FORMAT_VERSION = 2  # 2: issue 9 scenes (rivals in the push strip, look-alikes) and seed ranges
 STATE_DIM = 8
 # The way out of a damaged episode: collect_dataset checks every episode and re-collects the broken ones.

@@ -5,6 +5,11 @@ one episode; ``<key>`` hashes the teacher checkpoint's bytes and the mask
 settings, so a retrained teacher or other mask options get a new folder and
 never read stale masks. Each file is written atomically and ``complete.json``
 last, so a killed build resumes where it stopped.
+
+``DATASET/masks/oracle-<key>/`` (``model.teacher.oracle``, beyond the paper, a diagnostic): the target's
+pixels from the recorded segmentation, smoothed like the teacher's Gaussian mask. It is what a teacher whose
+attention were all on the named object would give, so a policy trained on it says how far the teacher's
+errors hold a policy back. It reads labels the method never has: it is not the paper's method, it is a ceiling.
 """
 
 from __future__ import annotations
@@ -18,9 +23,10 @@ import torch
 
 from tfa_lightning.core.commands import Command
 from tfa_lightning.core.files import digest, json_bytes, save_npy_atomic, write_json_atomic
-from tfa_lightning.data.episode import read_episode, read_png
+from tfa_lightning.data.episode import SEG_TARGET, read_episode, read_png
 from tfa_lightning.data.manifest import read_manifest
 from tfa_lightning.lit.teacher import LitTeacher, load_teacher
+from tfa_lightning.models.mask import gaussian_blur
 
 COMPLETE = "complete.json"
 
@@ -83,4 +89,47 @@ def build_mask_cache(teacher_ckpt: str | Path, dataset_root: str | Path, batch_s
         save_npy_atomic(target, frame_masks(teacher, frames, episode.command, batch_size, device))
     write_json_atomic(out / COMPLETE, {"teacher_ckpt": str(teacher_ckpt), "mask": teacher.mask_options,
                                        "episodes": names})
+    return out
+
+
+ORACLE_VERSION = 1  # in the oracle cache's key: a change to how its masks are made gets a new folder
+
+
+def oracle_masks(segs: np.ndarray, sigma_px: float) -> np.ndarray:
+    """uint8 [T, H, W] (mask * 255): the target's pixels of ``segs`` [T, H, W] smoothed by ``sigma_px``, max 255
+    in each frame. A frame where the target is hidden (under the hand at the grasp) keeps the mask of the last
+    frame that showed it (the first that showed it, before), as a teacher that tracks the object would."""
+    seen = segs == SEG_TARGET
+    shown = np.flatnonzero(seen.reshape(len(seen), -1).any(1))
+    if not len(shown):
+        raise ValueError("the target is in no frame of this episode's seg/: no oracle mask can be made")
+    last = np.maximum.accumulate(np.where(seen.reshape(len(seen), -1).any(1), np.arange(len(seen)), -1))
+    held = seen[np.where(last < 0, shown[0], last)].astype(np.float32)
+    m = gaussian_blur(torch.from_numpy(held)[:, None], float(sigma_px))[:, 0]
+    m = m / m.amax(dim=(-2, -1), keepdim=True).clamp_min(1e-12)
+    return (m * 255).round().to(torch.uint8).numpy()
+
+
+def build_oracle_mask_cache(dataset_root: str | Path, sigma_px: float) -> Path:
+    """The folder of oracle masks (``oracle_masks``) for every episode of ``dataset_root`` (built when missing)."""
+    root = Path(dataset_root)
+    manifest = read_manifest(root)
+    names = sorted(manifest["split"]["train"] + manifest["split"]["val"])
+    settings = {"oracle": ORACLE_VERSION, "sigma_px": float(sigma_px)}
+    out = root / "masks" / f"oracle-{digest(json_bytes(settings), length=10)}"
+    if _complete(out, names):
+        return out
+    out.mkdir(parents=True, exist_ok=True)
+    for name in names:
+        target = out / f"{name}.npy"
+        if target.is_file():
+            continue
+        episode = read_episode(root / name, images=False)
+        size = tuple(episode.meta["image_size"])
+        segs = np.stack([read_png(root / name / "seg" / f"{t:06d}.png", "seg", size) for t in range(episode.length)])
+        try:
+            save_npy_atomic(target, oracle_masks(segs, sigma_px))
+        except ValueError as e:
+            raise ValueError(f"{root / name}: {e}") from None
+    write_json_atomic(out / COMPLETE, {**settings, "episodes": names})
     return out
