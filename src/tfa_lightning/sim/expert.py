@@ -18,8 +18,9 @@ lift: ``Segment.noise``), and ``label`` keeps the clean joint target, which ``ru
 ``noise["miss"]`` (pick): in that share of the scenes (drawn from the seed) the first grasp closes
 beside the object, moved across the fingers' closing line by more than its radius; the labels say
 "close at the object", as DART's do. The expert then opens, rises, and grasps again from where the
-object now is (the approach under DART, the grasp clean, as the first time). A policy cloned from demonstrations that never reopen keeps its
-gripper shut after a miss (session 34: closed for 174 of ~190 steps); these show the reopening.
+object now is (the approach under DART, the grasp clean, as the first time). A policy cloned from
+demonstrations that never reopen keeps its gripper shut after a miss (session 34: closed for 174 of
+~190 steps); these show the reopening.
 """
 
 from __future__ import annotations
