@@ -6,7 +6,8 @@ Reruns the pick episodes of RESULTS_JSON (benign protocol) with their checkpoint
 uses (the records come out the same), then the expert on the same scenes. A probe reads the true state at every
 step and the gripper command the policy sent (action[7]: 1 open, 0 closed; CLOSED below 0.5). Per episode:
 the closest the hand's centre came to the target in x, y while low (under LOW m above the table), the first
-closing command's distance (x, y) and height, and whether the target was ever lifted. Prints one line per scene
+closing command's distance (x, y) and height, how often the gripper opened again after closing (session 35),
+and whether the target was ever lifted. Prints one line per scene
 and the medians: a policy that closes far from the target grasps air; one that never closes near it never tries.
 """
 
@@ -52,7 +53,7 @@ def summary(rows) -> dict[str, float]:
     first = r[closing[0]] if len(closing) else [np.nan] * 3
     return {"closest_low_cm": 100 * low[:, 0].min() if len(low) else np.nan,
             "close_dist_cm": 100 * first[0], "close_height_cm": 100 * first[1], "close_step": closing[0] if len(closing) else -1,
-            "closed_steps": len(closing)}
+            "closed_steps": len(closing), "reopens": int(np.sum((r[1:, 2] >= CLOSED) & (r[:-1, 2] < CLOSED)))}
 
 
 def main() -> None:
@@ -68,7 +69,7 @@ def main() -> None:
         if seen.get(e["command"], 0) < a.per_command:
             seen[e["command"]] = seen.get(e["command"], 0) + 1
             eps.append(e)
-    keys = ["closest_low_cm", "close_dist_cm", "close_height_cm", "close_step", "closed_steps"]
+    keys = ["closest_low_cm", "close_dist_cm", "close_height_cm", "close_step", "closed_steps", "reopens"]
     header = ["command", "seed", "policy: success, failure", "same as record", *(f"policy {k}" for k in keys),
               "policy lifted", *(f"expert {k}" for k in keys[1:4])]
     print("| " + " | ".join(header) + " |")
