@@ -160,7 +160,9 @@ COMMANDS = [[], ["model=teacher"], ["model=just_encoder"], ["model=vae"], ["mode
             ["model=teacher", "model.absent_weight=0", "model.entropy_weight=0", "model.present_weight=0",
              "model.mil_weight=0", "model.warmup_epochs=0", "name=push-teacher-paper-loss"],
             ["ckpt_path=last"], ["debug=fast"], ["trainer=gpu", "scale=paper", "model=wo_tfa"],
-            ["scale=paper", "experiment=paper"], ["scale=cpu", "experiment=paper"], ["scale=tiny", "experiment=cpu"]]
+            ["scale=paper", "experiment=paper"], ["scale=cpu", "experiment=paper"], ["scale=tiny", "experiment=cpu"],
+            ["task=pick", "model.teacher.oracle=true"],
+            ["task=pick", "data.gripper_offset=null"]]
 
 
 @pytest.mark.parametrize("overrides", COMMANDS, ids=lambda o: " ".join(o) or "default")
