@@ -6,6 +6,7 @@ import json
 import os
 from pathlib import Path
 
+import cv2
 import lightning.pytorch as L
 import numpy as np
 import pytest
@@ -824,8 +825,6 @@ def test_oracle_masks_lie_on_the_target_and_hold_it_while_the_hand_hides_it(push
     np.testing.assert_array_equal(oracle_masks(segs, 0.5)[3], masks[2])
     assert build_oracle_mask_cache(root, sigma_px=0.5) == out  # reused
     assert build_oracle_mask_cache(root, sigma_px=2.0) != out  # other smoothing, other folder
-    import cv2
-
     for png in (root / names[1] / "seg").iterdir():  # every label turned to table: the target never seen
         cv2.imwrite(str(png), np.zeros_like(cv2.imread(str(png), cv2.IMREAD_GRAYSCALE)))
     with pytest.raises(ValueError, match=rf"{names[1]}: the target is in no frame"):

@@ -37,7 +37,7 @@ data:
   targets: absolute       # the motor net predicts the joint target (delta: the target minus the measured joints)
   window_stride: 4        # overlapping training windows (4x the windows of tiling)
   gripper_offset: ${task.gripper_offset}  # the gripper's own look-ahead, per task (conf/task; pick: 3, the close
-                                          # 0.2 s on while the joints look 0.4 s: session 34, 15.8 -> 28.3%)
+                                          # 0.2 s on while the joints look 0.4 s: session 34's validation)
   # DART demonstrations (sim/dart.py; beyond the paper): the expert's hand pushed off its plan by a drifting
   # planar offset while it acts, its clean targets recorded. The dataset every run of this task and scale
   # shares (collect.py and train.py both read it). TFA on push: 54.4 against 39.4% strict on clean data

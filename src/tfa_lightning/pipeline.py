@@ -294,7 +294,8 @@ def train(cfg: DictConfig) -> dict[str, Any]:
                     "longer, resume with a larger trainer.max_epochs=N; to evaluate it again, python eval.py ckpt=...",
                     out_dir, resume.epoch + 1, int(cfg.trainer.max_epochs), out_dir / "summary.json")
         return json.loads((out_dir / "summary.json").read_text())
-    if cfg.model.get("use_masks") and not oracle_masks_wanted(cfg):
+    oracle = bool(cfg.model.get("use_masks")) and oracle_masks_wanted(cfg)  # a teacher given beside it fails here
+    if cfg.model.get("use_masks") and not oracle:
         given_teacher(cfg)  # a missing or wrong teacher file fails here, before any work
     L.seed_everything(int(cfg.seed), workers=True)
     root = ensure_dataset(cfg)
@@ -310,7 +311,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
 
     dagger = dagger_roots(cfg)  # checked before the teacher trains
     mask_dir = None
-    if cfg.model.get("use_masks") and oracle_masks_wanted(cfg):
+    if oracle:
         sigma = oracle_sigma_px(cfg)
         mask_dir = build_oracle_mask_cache(root, sigma)
         for extra in dagger:

@@ -15,6 +15,7 @@ errors hold a policy back. It reads labels the method never has: it is not the p
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -23,10 +24,10 @@ import torch
 
 from tfa_lightning.core.commands import Command
 from tfa_lightning.core.files import digest, json_bytes, save_npy_atomic, write_json_atomic
-from tfa_lightning.data.episode import SEG_TARGET, read_episode, read_png
+from tfa_lightning.data.episode import SEG_TARGET, Episode, read_episode, read_png
 from tfa_lightning.data.manifest import read_manifest
 from tfa_lightning.lit.teacher import LitTeacher, load_teacher
-from tfa_lightning.models.mask import gaussian_blur
+from tfa_lightning.models.mask import gaussian_blur, unit_max
 
 COMPLETE = "complete.json"
 
@@ -70,13 +71,27 @@ def build_mask_cache(teacher_ckpt: str | Path, dataset_root: str | Path, batch_s
     ``mask`` overrides the checkpoint's mask settings (model.mask) for this cache.
     """
     root = Path(dataset_root)
-    manifest = read_manifest(root)
-    names = sorted(manifest["split"]["train"] + manifest["split"]["val"])
+    names = _episode_names(root)
     teacher = load_teacher(teacher_ckpt, map_location=device)
     teacher.mask_options = {**teacher.mask_options, **(mask or {})}
     out = root / "masks" / masks_key(teacher_ckpt, teacher.mask_options)
     if _complete(out, names):
         return out
+    return _fill(root, out, names, "frames",
+                 lambda episode, frames: frame_masks(teacher, frames, episode.command, batch_size, device),
+                 {"teacher_ckpt": str(teacher_ckpt), "mask": teacher.mask_options})
+
+
+def _episode_names(root: Path) -> list[str]:
+    """The episodes a policy trains and validates on: every mask cache covers these."""
+    manifest = read_manifest(root)
+    return sorted(manifest["split"]["train"] + manifest["split"]["val"])
+
+
+def _fill(root: Path, out: Path, names: list[str], kind: str, masks_of: Callable[[Episode, np.ndarray], np.ndarray],
+          info: dict[str, Any]) -> Path:
+    """``out/<name>.npy`` = ``masks_of(episode, its images of kind)`` ("frames" or "seg") for each episode not yet
+    there, then ``complete.json`` (``info`` and the episodes) last."""
     out.mkdir(parents=True, exist_ok=True)
     for name in names:
         target = out / f"{name}.npy"
@@ -84,11 +99,12 @@ def build_mask_cache(teacher_ckpt: str | Path, dataset_root: str | Path, batch_s
             continue
         episode = read_episode(root / name, images=False)
         size = tuple(episode.meta["image_size"])
-        frames = np.stack([read_png(root / name / "frames" / f"{t:06d}.png", "frames", size)
-                           for t in range(episode.length)])
-        save_npy_atomic(target, frame_masks(teacher, frames, episode.command, batch_size, device))
-    write_json_atomic(out / COMPLETE, {"teacher_ckpt": str(teacher_ckpt), "mask": teacher.mask_options,
-                                       "episodes": names})
+        images = np.stack([read_png(root / name / kind / f"{t:06d}.png", kind, size) for t in range(episode.length)])
+        try:
+            save_npy_atomic(target, masks_of(episode, images))
+        except ValueError as e:
+            raise ValueError(f"{root / name}: {e}") from None
+    write_json_atomic(out / COMPLETE, {**info, "episodes": names})
     return out
 
 
@@ -100,36 +116,21 @@ def oracle_masks(segs: np.ndarray, sigma_px: float) -> np.ndarray:
     in each frame. A frame where the target is hidden (under the hand at the grasp) keeps the mask of the last
     frame that showed it (the first that showed it, before), as a teacher that tracks the object would."""
     seen = segs == SEG_TARGET
-    shown = np.flatnonzero(seen.reshape(len(seen), -1).any(1))
-    if not len(shown):
+    visible = seen.reshape(len(seen), -1).any(1)
+    if not visible.any():
         raise ValueError("the target is in no frame of this episode's seg/: no oracle mask can be made")
-    last = np.maximum.accumulate(np.where(seen.reshape(len(seen), -1).any(1), np.arange(len(seen)), -1))
-    held = seen[np.where(last < 0, shown[0], last)].astype(np.float32)
-    m = gaussian_blur(torch.from_numpy(held)[:, None], float(sigma_px))[:, 0]
-    m = m / m.amax(dim=(-2, -1), keepdim=True).clamp_min(1e-12)
+    last = np.maximum.accumulate(np.where(visible, np.arange(len(seen)), -1))
+    held = seen[np.where(last < 0, np.argmax(visible), last)].astype(np.float32)
+    m = unit_max(gaussian_blur(torch.from_numpy(held)[:, None], float(sigma_px)))[:, 0]
     return (m * 255).round().to(torch.uint8).numpy()
 
 
 def build_oracle_mask_cache(dataset_root: str | Path, sigma_px: float) -> Path:
     """The folder of oracle masks (``oracle_masks``) for every episode of ``dataset_root`` (built when missing)."""
     root = Path(dataset_root)
-    manifest = read_manifest(root)
-    names = sorted(manifest["split"]["train"] + manifest["split"]["val"])
+    names = _episode_names(root)
     settings = {"oracle": ORACLE_VERSION, "sigma_px": float(sigma_px)}
     out = root / "masks" / f"oracle-{digest(json_bytes(settings), length=10)}"
     if _complete(out, names):
         return out
-    out.mkdir(parents=True, exist_ok=True)
-    for name in names:
-        target = out / f"{name}.npy"
-        if target.is_file():
-            continue
-        episode = read_episode(root / name, images=False)
-        size = tuple(episode.meta["image_size"])
-        segs = np.stack([read_png(root / name / "seg" / f"{t:06d}.png", "seg", size) for t in range(episode.length)])
-        try:
-            save_npy_atomic(target, oracle_masks(segs, sigma_px))
-        except ValueError as e:
-            raise ValueError(f"{root / name}: {e}") from None
-    write_json_atomic(out / COMPLETE, {**settings, "episodes": names})
-    return out
+    return _fill(root, out, names, "seg", lambda _, segs: oracle_masks(segs, sigma_px), settings)

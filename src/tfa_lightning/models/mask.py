@@ -39,7 +39,8 @@ def gaussian_blur(x: Tensor, sigma: float) -> Tensor:
     return F.conv2d(F.pad(x, (0, 0, r, r), mode="replicate"), k.view(1, 1, -1, 1))
 
 
-def _unit_max(x: Tensor) -> Tensor:
+def unit_max(x: Tensor) -> Tensor:
+    """Each map [..., H, W] over its maximum (max 1; an all-zero map stays 0)."""
     return x / x.amax(dim=(-2, -1), keepdim=True).clamp_min(1e-12)
 
 
@@ -56,11 +57,11 @@ def teacher_mask(p: Tensor, grid: tuple[int, int], size: tuple[int, int], varian
         m = gaussian_blur(m, sigma * size[0] / grid[0])
     elif variant == "authors":
         m = F.interpolate(a, size=(authors_size, authors_size), mode="bilinear", align_corners=False)
-        m = _unit_max(F.max_pool2d(m, authors_pool, stride=1, padding=authors_pool // 2))
+        m = unit_max(F.max_pool2d(m, authors_pool, stride=1, padding=authors_pool // 2))
         m = F.interpolate(m * (m >= threshold), size=size, mode="bilinear", align_corners=False)
     else:
         raise ValueError(f"model.mask.variant={variant!r} is unknown: use one of {VARIANTS}")
-    return _unit_max(m.clamp_min(0)).squeeze(1)
+    return unit_max(m.clamp_min(0)).squeeze(1)
 
 
 def apply_mask(frame: Tensor, mask: Tensor) -> Tensor:

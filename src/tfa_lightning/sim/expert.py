@@ -174,11 +174,7 @@ class ScriptedExpert:
         if self.noise is not None:
             self.noise.reset(w.seed)
         self.goal = w.target
-        self.missed = False
-        if self.noise is not None and self.noise.miss and self.command.task == "pick":
-            rng = np.random.default_rng(np.random.SeedSequence([w.seed, MISS_STREAM]))
-            self.missed = bool(rng.random() < self.noise.miss)
-            self._miss_draw = rng.random(2)
+        self.missed = False  # drawn by _pick_plan
         if self.blind:  # its own stream: the motion jitter is the same as the sighted expert's
             guess = np.random.default_rng(np.random.SeedSequence([w.seed, 3])).integers(len(w.candidates))
             self.goal = w.candidates[int(guess)]
@@ -243,6 +239,10 @@ class ScriptedExpert:
 
     def _pick_plan(self) -> list[Segment]:
         plan = self._grasp_segments(self.world.home_ee)
+        if self.noise is None or not self.noise.miss:
+            return plan
+        rng = np.random.default_rng(np.random.SeedSequence([self.world.seed, MISS_STREAM]))
+        self.missed = bool(rng.random() < self.noise.miss)
         if not self.missed:
             return plan
         # The first close beside the object: moved across the fingers' closing line (world x turned by the
@@ -250,8 +250,9 @@ class ScriptedExpert:
         # as it rises 4 cm over the clean grasp point, and grasps again from where the object now lies.
         above, grasp = plan[0], plan[1]
         yaw, radius = grasp.yaw, self.goal.spec.radius
-        side = 1.0 if self._miss_draw[0] < 0.5 else -1.0
-        self._miss = side * (radius + 0.01 + 0.015 * self._miss_draw[1]) * np.array([-np.sin(yaw), np.cos(yaw), 0.0])
+        side_draw, size_draw = rng.random(2)
+        side = 1.0 if side_draw < 0.5 else -1.0
+        self._miss = side * (radius + 0.01 + 0.015 * size_draw) * np.array([-np.sin(yaw), np.cos(yaw), 0.0])
         up = grasp.end + [0, 0, 0.04]
         return [
             above,
